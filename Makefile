@@ -1,0 +1,21 @@
+# The two commands of the README. Each does all the set-up on a fresh machine (a venv in .venv).
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+export HF_HUB_OFFLINE := 1
+
+.PHONY: setup test quick reproduce
+
+$(BIN)/.installed: requirements.txt
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -r requirements.txt
+	touch $@
+
+setup: $(BIN)/.installed
+
+test: setup  ## the tests (CPU, offline)
+	$(BIN)/python -m pytest -q tests
+
+quick: setup  ## the quick sim pipeline, end to end
+	$(BIN)/python pipeline.py --quick

@@ -1,0 +1,109 @@
+"""Stage 1 (paper III-A, Alg. 1 lines 4-12): drive and record a disengagement dataset.
+
+    python collect.py --sim --policy scripted --km 2 --out data/sim_scripted
+    python collect.py --sim --policy land --checkpoint runs/land/model.pt --km 1 --out data/sim_land
+    python collect.py --robot /dev/ttyUSB0 --policy land --checkpoint CKPT --out data/jackal_day1
+
+Writes a LeRobot v3.0 dataset (land/dataset.py: one episode per engaged stretch, a frame every
+0.5 m). Nothing recorded is lost: Ctrl-C or an error keeps every finished episode, and a kill
+loses at most the last `--commit-every` seconds.
+"""
+
+import argparse
+import sys
+import time
+
+from tqdm import tqdm
+
+from land.dataset import DatasetError, Recorder, push_to_hub
+from land.drive import drive
+from land.policies import make_policy
+from land.robot import make_robot
+from land.spec import REASON_NAMES, STEP_M
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--sim", action="store_true", help="drive the 2D sidewalk simulator (sim2d/)")
+    where.add_argument("--robot", metavar="PORT", help="drive the Jackal through the serial shim on PORT")
+    p.add_argument("--policy", default="scripted",
+                   help="straight | random | scripted (sim only, reads the map) | land | bc | kendall")
+    p.add_argument("--checkpoint", help="model checkpoint for the learned policies (land, bc, kendall)")
+    amount = p.add_mutually_exclusive_group()
+    amount.add_argument("--km", type=float, help="kilometres of engaged driving to record (paper: 17.4)")
+    amount.add_argument("--episodes", type=int, help="number of episodes (engaged stretches) to record")
+    p.add_argument("--out", required=True, help="dataset directory, e.g. data/sim_scripted")
+    p.add_argument("--resume", action="store_true", help="append to an existing dataset at --out")
+    p.add_argument("--seed", type=int, default=0,
+                   help="first sim scene (training scenes are < 100000; evaluate.py uses 100000 and up)")
+    p.add_argument("--commit-every", type=float, default=20.0,
+                   help="seconds between crash-safe commits: a kill loses at most about this much")
+    p.add_argument("--push-to-hub", metavar="USER/NAME", help="upload the finished dataset to the Hugging Face Hub")
+    p.add_argument("--rerun", action="store_true", help="live view in the rerun viewer")
+    p.add_argument("--rrd", help="save the live view to this .rrd file instead (no display needed)")
+    p.add_argument("--num-samples", type=int, default=8192, help="planner samples N for --policy land")
+    args = p.parse_args(argv)
+    if args.km is None and args.episodes is None:
+        args.km = 1.0
+    if args.km is not None and args.km <= 0 or args.episodes is not None and args.episodes <= 0:
+        p.error("--km and --episodes must be positive")
+    if args.seed < 0:
+        p.error("--seed must be >= 0")
+    return args
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        robot = make_robot(args.sim, args.robot, seed=args.seed)
+        policy = make_policy(args.policy, robot, args.checkpoint, seed=args.seed, num_samples=args.num_samples)
+        recorder = Recorder(args.out, resume=args.resume, commit_every_s=args.commit_every,
+                            robot_type="sim2d" if args.sim else "jackal")
+    except (DatasetError, ValueError, FileNotFoundError, ConnectionError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    viewer = None
+    if args.rerun or args.rrd:
+        from land.viewer import Viewer
+
+        viewer = Viewer("land-collect", rrd=args.rrd, spawn=args.rerun)
+        if args.sim:
+            viewer.top_down = robot.env.render
+    start, log, status = time.monotonic(), None, 0
+    metres = args.km * 1000 if args.km is not None else float("inf")
+    bar = tqdm(total=args.km, unit="km", desc=f"collect {args.policy}", bar_format=(
+        "{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total_fmt} km [{elapsed}<{remaining}{postfix}]"))
+    try:
+        robot.connect()
+        log = drive(robot, policy, metres, recorder, progress=bar, viewer=viewer, max_stretches=args.episodes)
+    except KeyboardInterrupt:
+        print("\ninterrupted: saving every finished episode", file=sys.stderr)
+        status = 130
+    except (ConnectionError, OSError) as e:
+        print(f"\nerror: {e}; saving every finished episode", file=sys.stderr)
+        status = 1
+    finally:
+        bar.close()
+        robot.disconnect()
+        recorder.close()  # commits and finalizes what was recorded, also after an error
+    seconds = time.monotonic() - start
+    print(f"{args.out}: {recorder.committed_episodes} episodes, {recorder.committed_frames} frames "
+          f"({recorder.committed_frames * STEP_M / 1000:.2f} km) in {seconds:.0f} s")
+    if log is not None:
+        reasons = {REASON_NAMES[s.reason] for s in log.stretches if s.disengaged}
+        counts = {r: sum(REASON_NAMES[s.reason] == r for s in log.stretches if s.disengaged) for r in reasons}
+        print(f"this run: {log.metres / 1000:.2f} km, {log.disengagements} disengagements "
+              f"({log.metres / max(log.disengagements, 1):.1f} m each), {counts}")
+    if args.push_to_hub and status == 0:
+        try:
+            push_to_hub(args.out, args.push_to_hub)
+            print(f"pushed to https://huggingface.co/datasets/{args.push_to_hub}")
+        except DatasetError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 3
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

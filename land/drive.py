@@ -1,0 +1,83 @@
+"""The data-collection loop of Algorithm 1 (lines 4-12), shared by collect.py, plan.py and evaluate.py.
+
+get o_t, pick a_t with the policy, execute it, get d_t, record (o_t, a_t, d_t) every 0.5 m; after a
+disengagement the person (or the simulated monitor) resets the robot and re-engages.
+"""
+
+from dataclasses import dataclass, field
+
+from .dataset import Frame, Recorder
+from .robot import Observation, Robot
+from .spec import REASON_NONE, STEP_M
+
+
+@dataclass
+class Stretch:
+    """One trajectory: a continuous stretch of engaged autonomy."""
+
+    metres: float
+    disengaged: bool  # False: cut short by the end of the drive or of the scene
+    reason: int = REASON_NONE
+    scene_seed: int = -1
+
+
+@dataclass
+class DriveLog:
+    stretches: list[Stretch] = field(default_factory=list)
+    metres: float = 0.0
+    frames: int = 0
+
+    @property
+    def disengagements(self) -> int:
+        return sum(s.disengaged for s in self.stretches)
+
+
+def drive(robot: Robot, policy, metres: float, recorder: Recorder | None = None, progress=None,
+          viewer=None, max_stretches: int | None = None) -> DriveLog:
+    """Drive `metres` of engaged autonomy (or until `max_stretches` have ended) and log every stretch.
+
+    policy(observation) -> heading change; policy.reset() (if it has one) at every new stretch.
+    """
+    log = DriveLog()
+    obs = robot.get_observation()
+    stretch_m, last_frame_odometry = 0.0, None
+    reset = getattr(policy, "reset", None)
+    if reset:
+        reset()
+    while log.metres < metres and (max_stretches is None or len(log.stretches) < max_stretches):
+        if not obs.engaged:  # the person is driving: record nothing, send nothing
+            obs = robot.get_observation()
+            last_frame_odometry = None
+            continue
+        turn = float(policy(obs))
+        robot.send_action(turn)
+        nxt = robot.get_observation()
+        moved = nxt.odometry - obs.odometry
+        stretch_m += moved
+        log.metres += moved
+        due = last_frame_odometry is None or nxt.odometry - last_frame_odometry >= STEP_M - 1e-6
+        if nxt.disengaged or due:  # a frame every 0.5 m, and always the one that failed
+            if recorder is not None:
+                recorder.add(Frame(obs.image, turn, nxt.disengaged, nxt.reason, obs.pose, obs.scene_seed))
+            last_frame_odometry = nxt.odometry
+            log.frames += 1
+        if viewer is not None:
+            viewer.log_step(obs, turn, nxt, policy)
+        if nxt.disengaged or nxt.new_stretch:
+            log.stretches.append(Stretch(stretch_m, nxt.disengaged, nxt.reason, obs.scene_seed))
+            stretch_m = 0.0
+            if recorder is not None and not nxt.disengaged:
+                recorder.end_episode()  # the scene ended: the stretch ends without a disengagement
+            if reset:
+                reset()
+        if progress is not None:
+            n = log.disengagements
+            room = progress.total - progress.n if progress.total else float("inf")
+            progress.update(min(moved / 1000.0, room))
+            elapsed = max(progress.format_dict["elapsed"], 1e-6)
+            progress.set_postfix(disengagements=n, m_each=f"{log.metres / max(n, 1):.1f}",
+                                 fps=f"{log.frames / elapsed:.0f}", refresh=False)
+        obs = nxt
+    if stretch_m > 0:
+        log.stretches.append(Stretch(stretch_m, False, REASON_NONE, obs.scene_seed))
+    return log

@@ -1,0 +1,79 @@
+"""The small robot interface that the simulator and the Jackal both offer (lerobot's Robot verbs:
+connect, get_observation, send_action, disconnect), so collect.py, plan.py and evaluate.py run
+unchanged on either (`--sim` or `--robot PORT`)."""
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from .spec import REASON_NONE
+
+
+@dataclass
+class Observation:
+    image: np.ndarray  # (96, 192, 3) uint8, what the model sees
+    engaged: bool  # autonomy is engaged; while False the person drives and nothing is sent
+    disengaged: bool  # the monitor disengaged since the previous observation: the last action failed
+    reason: int  # land.spec.REASON_*; REASON_HUMAN where only a person knows why
+    pose: np.ndarray  # (x, y, yaw): sim pose or odometry
+    odometry: float  # metres driven in total
+    new_stretch: bool = False  # a fresh stretch of engaged autonomy starts here
+    scene_seed: int = -1  # the sim scene, -1 on the robot
+
+
+class Robot(Protocol):
+    def connect(self) -> None: ...
+
+    def get_observation(self) -> Observation: ...
+
+    def send_action(self, heading_change: float) -> None:
+        """Drive the next 0.5 m changing heading by `heading_change` rad (in [-0.5, 0.5])."""
+
+    def disconnect(self) -> None: ...
+
+
+class SimRobot:
+    """The simulator behind the robot interface: one send_action is one 0.5 m step."""
+
+    def __init__(self, seed: int = 0, scene_length: float = 1000.0):
+        from sim2d import SidewalkEnv
+
+        self.env = SidewalkEnv(scene_length=scene_length)
+        self.seed = seed
+        self._obs: Observation | None = None
+
+    def connect(self) -> None:
+        image, info = self.env.reset(seed=self.seed)
+        self._obs = self._observation(image, info, False, True)
+
+    def get_observation(self) -> Observation:
+        return self._obs
+
+    def send_action(self, heading_change: float) -> None:
+        image, _, _, truncated, info = self.env.step([heading_change])
+        self._obs = self._observation(image, info, info["disengaged"], info["disengaged"] or truncated)
+
+    def _observation(self, image, info, disengaged: bool, new_stretch: bool) -> Observation:
+        return Observation(
+            image=image,
+            engaged=True,  # the simulated monitor resets and re-engages at once
+            disengaged=disengaged,
+            reason=info["reason"] if disengaged else REASON_NONE,
+            pose=self.env.pose,  # after a disengagement: where the person put the robot back
+            odometry=info["odometry"],
+            new_stretch=new_stretch,
+            scene_seed=self.env.scene.seed,
+        )
+
+    def disconnect(self) -> None:
+        self._obs = None
+
+
+def make_robot(sim: bool, port: str | None = None, seed: int = 0, **jackal_kwargs) -> Robot:
+    """The simulator (`--sim`) or the Jackal behind the serial shim (`--robot PORT`)."""
+    if sim:
+        return SimRobot(seed=seed)
+    from .jackal import Jackal  # the serial shim (docs/protocol.md)
+
+    return Jackal(port, **jackal_kwargs)
