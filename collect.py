@@ -11,15 +11,13 @@ loses at most the last `--commit-every` seconds.
 
 import argparse
 import sys
-import time
-
-from tqdm import tqdm
 
 from land.dataset import DatasetError, Recorder, push_to_hub
-from land.drive import drive
+from land.drive import reason_counts, run
+from land.model import CheckpointError
 from land.policies import make_policy
+from land import jackal
 from land.robot import make_robot
-from land.spec import REASON_NAMES, STEP_M
 
 
 def parse_args(argv=None):
@@ -43,6 +41,7 @@ def parse_args(argv=None):
     p.add_argument("--rerun", action="store_true", help="live view in the rerun viewer")
     p.add_argument("--rrd", help="save the live view to this .rrd file instead (no display needed)")
     p.add_argument("--num-samples", type=int, default=8192, help="planner samples N for --policy land")
+    jackal.add_arguments(p)
     args = p.parse_args(argv)
     if args.km is None and args.episodes is None:
         args.km = 1.0
@@ -56,45 +55,23 @@ def parse_args(argv=None):
 def main(argv=None) -> int:
     args = parse_args(argv)
     try:
-        robot = make_robot(args.sim, args.robot, seed=args.seed)
+        robot = make_robot(args.sim, args.robot, seed=args.seed, **jackal.options(args))
         policy = make_policy(args.policy, robot, args.checkpoint, seed=args.seed, num_samples=args.num_samples)
         recorder = Recorder(args.out, resume=args.resume, commit_every_s=args.commit_every,
                             robot_type="sim2d" if args.sim else "jackal")
-    except (DatasetError, ValueError, FileNotFoundError, ConnectionError) as e:
+    except (DatasetError, CheckpointError, ValueError, ConnectionError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     viewer = None
     if args.rerun or args.rrd:
         from land.viewer import Viewer
 
-        viewer = Viewer("land-collect", rrd=args.rrd, spawn=args.rerun)
-        if args.sim:
-            viewer.top_down = robot.env.render
-    start, log, status = time.monotonic(), None, 0
+        viewer = Viewer("land-collect", robot, rrd=args.rrd, spawn=args.rerun)
     metres = args.km * 1000 if args.km is not None else float("inf")
-    bar = tqdm(total=args.km, unit="km", desc=f"collect {args.policy}", bar_format=(
-        "{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total_fmt} km [{elapsed}<{remaining}{postfix}]"))
-    try:
-        robot.connect()
-        log = drive(robot, policy, metres, recorder, progress=bar, viewer=viewer, max_stretches=args.episodes)
-    except KeyboardInterrupt:
-        print("\ninterrupted: saving every finished episode", file=sys.stderr)
-        status = 130
-    except (ConnectionError, OSError) as e:
-        print(f"\nerror: {e}; saving every finished episode", file=sys.stderr)
-        status = 1
-    finally:
-        bar.close()
-        robot.disconnect()
-        recorder.close()  # commits and finalizes what was recorded, also after an error
-    seconds = time.monotonic() - start
-    print(f"{args.out}: {recorder.committed_episodes} episodes, {recorder.committed_frames} frames "
-          f"({recorder.committed_frames * STEP_M / 1000:.2f} km) in {seconds:.0f} s")
+    log, status = run(robot, policy, metres, recorder, f"collect {args.policy}", viewer, args.episodes)
     if log is not None:
-        reasons = {REASON_NAMES[s.reason] for s in log.stretches if s.disengaged}
-        counts = {r: sum(REASON_NAMES[s.reason] == r for s in log.stretches if s.disengaged) for r in reasons}
         print(f"this run: {log.metres / 1000:.2f} km, {log.disengagements} disengagements "
-              f"({log.metres / max(log.disengagements, 1):.1f} m each), {counts}")
+              f"({log.metres / max(log.disengagements, 1):.1f} m each), {reason_counts(log)}")
     if args.push_to_hub and status == 0:
         try:
             push_to_hub(args.out, args.push_to_hub)

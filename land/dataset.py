@@ -266,6 +266,7 @@ class Recorder:
 
     def _write(self, batch, done: threading.Event) -> None:
         try:
+            _quiet_datasets()  # lerobot's own loaders switch the bars back on when they finish
             ds = self.dataset
             for continued, frames in batch:
                 for f in frames:
@@ -410,12 +411,20 @@ def load(roots, images: bool = True) -> Frames:
 
 
 def stretches(frames: Frames) -> list[tuple[float, bool, int]]:
-    """Each stretch of engaged autonomy: (metres, ended in a disengagement, reason), from frames alone."""
+    """Each stretch of engaged autonomy: (metres, ended in a disengagement, reason), from frames alone.
+
+    Sim frames are exactly one 0.5 m step each. On the robot a frame is saved every 0.5 m of odometry
+    plus one when the person disengages, so there the distance is the odometry path of the frames.
+    """
     from .spec import STEP_M
 
     out = []
     bounds = np.flatnonzero(np.r_[True, frames.stretch[1:] != frames.stretch[:-1], True])
     for a, b in zip(bounds[:-1], bounds[1:]):
         ended = bool(frames.disengaged[b - 1])
-        out.append((STEP_M * (b - a), ended, int(frames.reason[b - 1]) if ended else REASON_NONE))
+        if frames.scene_seed[a] >= 0:
+            metres = STEP_M * (b - a)
+        else:
+            metres = float(np.linalg.norm(np.diff(frames.pose[a:b, :2], axis=0), axis=1).sum())
+        out.append((metres, ended, int(frames.reason[b - 1]) if ended else REASON_NONE))
     return out

@@ -4,11 +4,14 @@ get o_t, pick a_t with the policy, execute it, get d_t, record (o_t, a_t, d_t) e
 disengagement the person (or the simulated monitor) resets the robot and re-engages.
 """
 
+import signal
+import sys
+import time
 from dataclasses import dataclass, field
 
 from .dataset import Frame, Recorder
 from .robot import Observation, Robot
-from .spec import REASON_NONE, STEP_M
+from .spec import REASON_NAMES, REASON_NONE, SPEED_MPS, STEP_M
 
 
 @dataclass
@@ -32,6 +35,14 @@ class DriveLog:
         return sum(s.disengaged for s in self.stretches)
 
 
+def reason_counts(log: DriveLog) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    for s in log.stretches:
+        if s.disengaged:
+            counts[REASON_NAMES[s.reason]] = counts.get(REASON_NAMES[s.reason], 0) + 1
+    return counts
+
+
 def drive(robot: Robot, policy, metres: float, recorder: Recorder | None = None, progress=None,
           viewer=None, max_stretches: int | None = None) -> DriveLog:
     """Drive `metres` of engaged autonomy (or until `max_stretches` have ended) and log every stretch.
@@ -39,6 +50,7 @@ def drive(robot: Robot, policy, metres: float, recorder: Recorder | None = None,
     policy(observation) -> heading change; policy.reset() (if it has one) at every new stretch.
     """
     log = DriveLog()
+    speed = getattr(robot, "speed", SPEED_MPS)
     obs = robot.get_observation()
     stretch_m, last_frame_odometry = 0.0, None
     reset = getattr(policy, "reset", None)
@@ -58,7 +70,7 @@ def drive(robot: Robot, policy, metres: float, recorder: Recorder | None = None,
         due = last_frame_odometry is None or nxt.odometry - last_frame_odometry >= STEP_M - 1e-6
         if nxt.disengaged or due:  # a frame every 0.5 m, and always the one that failed
             if recorder is not None:
-                recorder.add(Frame(obs.image, turn, nxt.disengaged, nxt.reason, obs.pose, obs.scene_seed))
+                recorder.add(Frame(obs.image, turn, nxt.disengaged, nxt.reason, obs.pose, obs.scene_seed, speed))
             last_frame_odometry = nxt.odometry
             log.frames += 1
         if viewer is not None:
@@ -81,3 +93,38 @@ def drive(robot: Robot, policy, metres: float, recorder: Recorder | None = None,
     if stretch_m > 0:
         log.stretches.append(Stretch(stretch_m, False, REASON_NONE, obs.scene_seed))
     return log
+
+
+def run(robot: Robot, policy, metres: float, recorder: Recorder | None, desc: str, viewer=None,
+        max_stretches: int | None = None) -> tuple[DriveLog | None, int]:
+    """drive() with a progress bar, and the promise of collect.py and plan.py: Ctrl-C (or SIGTERM,
+    SIGHUP), a lost link or an error stops the robot and still saves every finished episode.
+    Returns (log, exit status)."""
+    from tqdm import tqdm
+
+    total = metres / 1000 if metres != float("inf") else None
+    bar = tqdm(total=total, unit="km", desc=desc, bar_format=(
+        "{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total_fmt} km [{elapsed}<{remaining}{postfix}]"))
+    log, status = None, 0
+    hangup = getattr(signal, "SIGHUP", None)  # a dropped SSH session to the laptop
+    previous = {sig: signal.signal(sig, signal.default_int_handler) for sig in (signal.SIGTERM, hangup) if sig}
+    try:
+        robot.connect()
+        log = drive(robot, policy, metres, recorder, progress=bar, viewer=viewer, max_stretches=max_stretches)
+    except KeyboardInterrupt:
+        print("\ninterrupted: stopping and saving every finished episode", file=sys.stderr)
+        status = 130
+    except (ConnectionError, OSError) as e:
+        print(f"\nerror: {e}; saving every finished episode", file=sys.stderr)
+        status = 1
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        bar.close()
+        robot.disconnect()  # the robot stops before anything else
+        if recorder is not None:
+            started = time.monotonic()
+            recorder.close()  # commits and finalizes what was recorded, also after an error
+            print(f"{recorder.root}: {recorder.committed_episodes} episodes, {recorder.committed_frames} frames "
+                  f"({recorder.committed_frames * STEP_M / 1000:.2f} km), saved in {time.monotonic() - started:.0f} s")
+    return log, status

@@ -38,4 +38,12 @@ def make_policy(name: str, robot=None, checkpoint: str | None = None, seed: int 
         from sim2d import ScriptedPolicy
 
         return ScriptedPolicy(env)
+    if name == "land":
+        from .model import load
+        from .planner import Planner, PlannerConfig
+
+        if checkpoint is None:
+            raise ValueError("--policy land needs --checkpoint (a model trained by train.py)")
+        model, _ = load(checkpoint, "land")
+        return Planner(model, PlannerConfig(seed=seed, **planner_kwargs))
     raise ValueError(f"unknown policy '{name}'")

@@ -69,9 +69,25 @@ class SimRobot:
     def disconnect(self) -> None:
         self._obs = None
 
+    # for the viewers (Fig. 8): the top-down view and where robot-frame ground points appear
+    def top_down(self) -> np.ndarray:
+        return self.env.render()
+
+    def project_to_camera(self, points: np.ndarray) -> np.ndarray:
+        return self.env.camera.project(points)
+
+    def project_to_top_down(self, points: np.ndarray, pose) -> np.ndarray:
+        from sim2d.render import world_to_top_down
+
+        x, y, yaw = pose
+        c, s = np.cos(yaw), np.sin(yaw)
+        world = np.asarray(points) @ np.array([[c, s], [-s, c]]) + np.array([x, y])
+        return world_to_top_down(*self.env.pose[:2])(world)
+
 
 def make_robot(sim: bool, port: str | None = None, seed: int = 0, **jackal_kwargs) -> Robot:
-    """The simulator (`--sim`) or the Jackal behind the serial shim (`--robot PORT`)."""
+    """The simulator (`--sim`) or the Jackal behind the serial shim (`--robot PORT`); the Jackal's
+    options (camera, speed, calibration: land/jackal.py) are ignored in the sim."""
     if sim:
         return SimRobot(seed=seed)
     from .jackal import Jackal  # the serial shim (docs/protocol.md)

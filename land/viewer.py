@@ -11,10 +11,10 @@ from .spec import REASON_NAMES
 
 
 class Viewer:
-    def __init__(self, app: str, rrd: str | None = None, spawn: bool = False, every: int = 1):
+    def __init__(self, app: str, robot=None, rrd: str | None = None, spawn: bool = False, every: int = 1):
         import rerun as rr
 
-        self.rr, self.every, self.step = rr, every, 0
+        self.rr, self.every, self.step, self.robot = rr, every, 0, robot
         rr.init(app, spawn=spawn and rrd is None)
         if rrd:
             rr.save(rrd)
@@ -31,20 +31,26 @@ class Viewer:
             rr.log("metrics/disengaged", rr.Scalars(1.0))
         if self.step % self.every:
             return
-        rr.log("camera", rr.Image(obs.image))
-        top = getattr(policy, "top_down", None) or getattr(self, "top_down", None)
-        if top is not None:
-            rr.log("top_down", rr.Image(top()))
-        paths = getattr(policy, "last_paths", None)  # LaND: candidate paths and their probabilities
-        if paths is not None:
-            self.log_paths(*paths)
+        rr.log("camera", rr.Image(obs.image).compress(jpeg_quality=85))
+        top_down = getattr(self.robot, "top_down", None)
+        if top_down is not None:
+            rr.log("top_down", rr.Image(top_down()).compress(jpeg_quality=85))
+        candidates = getattr(policy, "candidate_paths", None)  # LaND: the planner's candidates
+        if candidates is not None and (paths := candidates()) is not None:
+            self.log_paths(obs, *paths)
 
-    def log_paths(self, camera_px: np.ndarray, top_px: np.ndarray | None, prob: np.ndarray, best: int) -> None:
-        """Candidate paths (K, H+1, 2) in camera (and top-down) pixels, coloured green -> red by prob."""
+    def log_paths(self, obs, paths: np.ndarray, prob: np.ndarray) -> None:
+        """Fig. 8: candidate paths (K, H+1, 2) in the robot frame, coloured green (safe) to red by
+        their predicted probability of disengagement; row 0, the executed plan, highlighted."""
         rr = self.rr
         colour = np.stack([255 * prob, 255 * (1 - prob), np.zeros_like(prob)], 1).astype(np.uint8)
-        rr.log("camera/candidates", rr.LineStrips2D(camera_px, colors=colour, radii=0.4))
-        rr.log("camera/executed", rr.LineStrips2D(camera_px[best:best + 1], colors=[[80, 160, 255]], radii=1.2))
-        if top_px is not None:
-            rr.log("top_down/candidates", rr.LineStrips2D(top_px, colors=colour, radii=0.6))
-            rr.log("top_down/executed", rr.LineStrips2D(top_px[best:best + 1], colors=[[80, 160, 255]], radii=1.5))
+        project = getattr(self.robot, "project_to_camera", None)
+        if project is not None:
+            px = np.stack([project(p) for p in paths])
+            rr.log("camera/candidates", rr.LineStrips2D(px[1:], colors=colour[1:], radii=0.4))
+            rr.log("camera/executed", rr.LineStrips2D(px[:1], colors=[[60, 140, 255]], radii=1.2))
+        project = getattr(self.robot, "project_to_top_down", None)
+        if project is not None:
+            px = np.stack([project(p, obs.pose) for p in paths])
+            rr.log("top_down/candidates", rr.LineStrips2D(px[1:], colors=colour[1:], radii=0.6))
+            rr.log("top_down/executed", rr.LineStrips2D(px[:1], colors=[[60, 140, 255]], radii=1.5))

@@ -78,13 +78,13 @@ class SidewalkEnv(gym.Env):
         self.space.add(self.body, self.robot)
         self.path_index = 0
 
-    def _place(self, xy, yaw: float) -> None:
+    def place(self, xy, yaw: float) -> None:
+        """Put the robot at a pose (as the person does when resetting it)."""
         self.body.position = (float(xy[0]), float(xy[1]))
         self.body.angle = float(yaw)
         self.body.velocity = (0.0, 0.0)
         self.body.angular_velocity = 0.0
         self.space.reindex_shapes_for_body(self.body)
-        self.path_index = self.scene.project(xy, self.path_index if self.path_index else None)[0]
 
     @property
     def pose(self) -> np.ndarray:
@@ -92,18 +92,19 @@ class SidewalkEnv(gym.Env):
         return np.array([x, y, self.body.angle])
 
     def _clear(self, xy, yaw: float) -> bool:
-        self._place(xy, yaw)
+        self.place(xy, yaw)
         return self._check() == REASON_NONE
 
     def _colliding(self) -> bool:
         return len(self.space.shape_query(self.robot)) > 0
 
-    def _check(self) -> int:
+    def _check(self, load_ground: bool = True) -> int:
         """The monitor's verdict on the robot's current pose."""
         if self._colliding():
             return REASON_COLLISION
         position = self.body.position
-        self.ground.window(position, self.body.angle)
+        if load_ground:  # (a step loads the ground it drives over once, up front)
+            self.ground.window(position, self.body.angle)
         return _REASON_OF_MATERIAL[self.ground.material_at(position)]
 
     # --- gymnasium ----------------------------------------------------------------------------
@@ -114,8 +115,8 @@ class SidewalkEnv(gym.Env):
         elif seed is not None or self.scene is None:
             self.load_scene(S.generate(0 if seed is None else seed, self.scene_length))
         start = int(1.0 / S.PATH_DS)
+        self.place(self.scene.xy[start], self.scene.heading[start])
         self.path_index = start
-        self._place(self.scene.xy[start], self.scene.heading[start])
         self.engaged_distance = 0.0
         return self._image(), self._info(REASON_NONE, False)
 
@@ -124,11 +125,12 @@ class SidewalkEnv(gym.Env):
         reason, dt = REASON_NONE, 1.0 / SUBSTEPS
         body = self.body
         body.angular_velocity = turn
+        self.ground.window(body.position, body.angle)  # covers the next 0.5 m: it reaches 15 m ahead
         for _ in range(SUBSTEPS):
             yaw_mid = body.angle + 0.5 * turn * dt  # constant curvature over the substep
             body.velocity = (STEP_M * math.cos(yaw_mid), STEP_M * math.sin(yaw_mid))
             self.space.step(dt)
-            reason = self._check()
+            reason = self._check(load_ground=False)
             if reason != REASON_NONE:
                 break
         self.path_index = self.scene.nearest_index(self.body.position, self.path_index)
@@ -160,6 +162,7 @@ class SidewalkEnv(gym.Env):
                 # Clear where it stands and along the first metre ahead, as a person would place it.
                 if all(self._clear(spot + ahead_m * heading, yaw) for ahead_m in (1.0, 0.5, 0.0)):
                     self.engaged_distance = 0.0
+                    self.path_index = sc.project(spot, i)[0]
                     return
         raise RuntimeError(f"no clear spot on the sidewalk near s={self.path_index * S.PATH_DS:.1f} m")
 

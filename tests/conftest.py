@@ -5,3 +5,26 @@ from pathlib import Path
 os.environ["HF_HUB_OFFLINE"] = "1"  # tests never download anything
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def small_dataset(tmp_path_factory):
+    """0.6 km of random-policy driving on training scenes: a real LeRobot dataset on disk."""
+    import collect
+
+    root = tmp_path_factory.mktemp("data") / "random"
+    assert collect.main(["--sim", "--policy", "random", "--km", "0.6", "--out", str(root), "--seed", "21"]) == 0
+    return root
+
+
+@pytest.fixture(scope="session")
+def small_checkpoint(small_dataset, tmp_path_factory):
+    """A LaND model trained briefly (real train.py) on the small dataset."""
+    import train
+
+    out = tmp_path_factory.mktemp("runs") / "land"
+    assert train.main(["--data", str(small_dataset), "--steps", "400", "--batch-size", "32", "--eval-every", "400",
+                       "--holdout", "0.25", "--out", str(out)]) == 0
+    return out / "model.safetensors"

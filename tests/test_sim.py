@@ -41,7 +41,7 @@ def test_every_sidewalk_obstacle_leaves_a_gap_for_the_robot():
 def _image_of(scene, x=1.0, y=0.0, yaw=0.0):
     env = SidewalkEnv()
     env.reset(options={"scene": scene})
-    env._place((x, y), yaw)
+    env.place((x, y), yaw)
     return env._image(), env
 
 
@@ -79,7 +79,7 @@ def test_street_is_on_the_right_and_lawn_on_the_left_in_the_image():
 def _drive(scene, turns, start=(1.0, 0.0)):
     env = SidewalkEnv()
     env.reset(seed=0, options={"scene": scene})
-    env._place(start, 0.0)
+    env.place(start, 0.0)
     for turn in turns:
         _, reward, _, _, info = env.step([turn])
         if info["disengaged"]:

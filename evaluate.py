@@ -1,0 +1,133 @@
+"""Stage 4 (paper IV): distance until disengagement on never-before-seen sidewalks.
+
+    python evaluate.py --sim --policy straight random scripted land=runs/land/model.safetensors --km 2.3
+    python evaluate.py --dataset data/jackal_land_20261213-101500     # from a recording
+
+Drives every policy over the same test sidewalks (scenes 100000 and up, with held-out colours and
+layouts) for a fixed engaged distance with the simulated safety monitor, records every trajectory
+(a stretch of engaged autonomy) with its length and the reason it ended, and writes:
+results.json, table.md (like Table I) and fig7.png (fraction of trajectories vs distance travelled
+before disengagement). With --dataset it computes the same statistics from recorded datasets,
+whose frames are 0.5 m apart.
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from land.dataset import DatasetError, load, stretches
+from land.drive import run
+from land.metrics import distance_stats, survival_curve
+from land.model import CheckpointError
+from land.policies import make_policy
+from land.robot import make_robot
+from sim2d import TEST_SEED_BASE
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--sim", action="store_true", help="drive the policies in the simulator")
+    source.add_argument("--dataset", nargs="+", metavar="DIR", help="statistics of recorded datasets instead")
+    p.add_argument("--policy", nargs="+", default=["straight", "random", "scripted"],
+                   help="policies, NAME or NAME=CHECKPOINT (land, bc, kendall need one)")
+    p.add_argument("--km", type=float, default=2.3, help="engaged kilometres per policy (Table I: 2.3)")
+    p.add_argument("--seed", type=int, default=TEST_SEED_BASE, help="first test scene")
+    p.add_argument("--out", default="results/eval", help="directory for results.json, table.md, fig7.png")
+    p.add_argument("--num-samples", type=int, default=8192, help="planner samples N for land")
+    args = p.parse_args(argv)
+    if args.km <= 0:
+        p.error("--km must be positive")
+    return args
+
+
+def evaluate_policy(spec: str, args) -> dict:
+    """Drive one policy over the test sidewalks; its statistics and trajectories."""
+    name, _, checkpoint = spec.partition("=")
+    robot = make_robot(True, seed=args.seed)
+    policy = make_policy(name, robot, checkpoint or None, seed=args.seed, num_samples=args.num_samples)
+    log, status = run(robot, policy, args.km * 1000, None, f"evaluate {name}")
+    if status:
+        raise KeyboardInterrupt if status == 130 else RuntimeError(f"evaluation of {name} stopped")
+    trajectories = [{"metres": s.metres, "disengaged": s.disengaged, "reason": s.reason, "scene": s.scene_seed}
+                    for s in log.stretches]
+    return summarise(name, trajectories, checkpoint or None)
+
+
+def summarise(name: str, trajectories: list[dict], checkpoint=None) -> dict:
+    stats = distance_stats([t["metres"] for t in trajectories], [t["disengaged"] for t in trajectories],
+                           [t["reason"] for t in trajectories])
+    return {"policy": name, "checkpoint": checkpoint, **stats, "trajectories_list": trajectories}
+
+
+def from_datasets(paths: list[str]) -> list[dict]:
+    results = []
+    for path in paths:
+        trajectories = [{"metres": m, "disengaged": d, "reason": r} for m, d, r in stretches(load([path], images=False))]
+        results.append(summarise(Path(path).name, trajectories))
+    return results
+
+
+def markdown_table(results: list[dict]) -> str:
+    rows = ["| Method | Avg. distance until disengagement (m) | Median (m) | Longest (m) | > 50 m | "
+            "Disengagements | Reasons |", "|---|---:|---:|---:|---:|---:|---|"]
+    for r in results:
+        reasons = ", ".join(f"{k} {v}" for k, v in r["reasons"].items())
+        rows.append(f"| {r['policy']} | {average(r)} | {r['median_m']:.1f} | {r['longest_m']:.1f} | "
+                    f"{100 * r['fraction_over_50m']:.0f}% | {r['disengagements']} | {reasons} |")
+    return "\n".join(rows) + "\n"
+
+
+def average(r: dict) -> str:
+    return f"{r['average_m']:.1f}" if r["average_m"] is not None else f"> {r['distance_m']:.0f} (none)"
+
+
+def plot_fig7(results: list[dict], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for r in results:
+        x, frac = survival_curve([t["metres"] for t in r["trajectories_list"]])
+        ax.step(x, frac, where="post", label=f"{r['policy']} ({average(r)} m)")
+    ax.axvline(50, color="grey", lw=0.8, ls=":")
+    ax.set(xlabel="distance travelled before disengagement (m)", ylabel="fraction of trajectories",
+           xscale="symlog", ylim=(0, 1.02), title=title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write(results: list[dict], out: Path, title: str) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "results.json").write_text(json.dumps(results, indent=1))
+    (out / "table.md").write_text(markdown_table(results))
+    plot_fig7(results, out / "fig7.png", title)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        if args.dataset:
+            results, title = from_datasets(args.dataset), "recorded datasets"
+        else:
+            results = [evaluate_policy(spec, args) for spec in args.policy]
+            title = f"{args.km:g} km of test sidewalks (scenes from {args.seed})"
+    except (DatasetError, CheckpointError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    write(results, Path(args.out), title)
+    print(markdown_table(results))
+    print(f"wrote {args.out}/results.json, table.md, fig7.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,225 @@
+"""The Jackal behind the serial shim (docs/protocol.md): the laptop side of `--robot PORT`.
+
+It offers SimRobot's interface (land/robot.py, lerobot's connect / get_observation / send_action /
+disconnect), so collect.py, plan.py and evaluate.py run unchanged on the robot. A reader thread
+parses the robot's State stream and sends the heartbeat; get_observation() waits for the next
+state. A heading change a (rad over the next 0.5 m) is driven as yaw rate a * v / 0.5 at speed v.
+
+Every failure of the link is a ConnectionError with a one-line message: a wrong port, no
+handshake, a protocol mismatch, a stalled link, a vanished port. disconnect() sends the robot a
+stop; the scripts call it in `finally` (Ctrl-C, any error), and it also runs at interpreter exit.
+"""
+
+import atexit
+import errno
+import itertools
+import sys
+import threading
+import time
+
+import numpy as np
+import serial
+
+from . import protocol as P
+from .camera import Fisheye, open_camera
+from .robot import Observation
+from .spec import REASON_HUMAN, REASON_NONE, SPEED_MPS, STEP_M, TURN_LIMIT
+
+MAX_SPEED = 2.0  # m/s, the Jackal's top speed
+WARN_STATUS = P.STATUS_ESTOP | P.STATUS_ODOMETRY_STALE  # worth telling the person about
+READ_TIMEOUT_S = 0.02  # the reader thread wakes at least this often to keep the heartbeat going
+OPEN_HINTS = {
+    errno.ENOENT: "no such port (is the robot's serial cable plugged in?)",
+    errno.EACCES: "permission denied (join the dialout group: sudo usermod -aG dialout $USER, then log in again)",
+}
+
+
+class Jackal:
+    def __init__(self, port: str, camera: str = "0", speed: float = SPEED_MPS, fisheye: Fisheye | None = None,
+                 baudrate: int = 115200, handshake_timeout_s: float = 1.0,
+                 stall_timeout_s: float = P.STALL_TIMEOUT_S):
+        if not 0 < speed <= MAX_SPEED:
+            raise ValueError(f"--speed must be in (0, {MAX_SPEED}] m/s, got {speed}")
+        self.port, self.camera_spec, self.speed, self.fisheye = port, camera, speed, fisheye
+        self.baudrate = baudrate
+        self.handshake_timeout_s, self.stall_timeout_s = handshake_timeout_s, stall_timeout_s
+        self.serial = self.camera = self.handshake = None
+        self._seqs = itertools.count(1)  # shared by the heartbeat thread: next() is atomic
+        self._arrived = threading.Condition()
+        self._write_lock = threading.Lock()
+        self._closing = threading.Event()
+        self._reader: threading.Thread | None = None
+        self._new_session()
+
+    def _new_session(self) -> None:
+        self.parser = P.Parser()  # its bad_frames and junk_bytes count what the link got wrong
+        self.status = 0
+        self._state: P.State | None = None
+        self._state_time = 0.0
+        self._fresh = False  # a state arrived that no observation has used yet
+        self._disengagements = self._disengagements_seen = 0  # switch flips counted by the reader
+        self._engaged = False  # as the last observation reported it
+        self._error: str | None = None
+
+    @property
+    def is_connected(self) -> bool:
+        return self.serial is not None
+
+    # --- connect / disconnect -----------------------------------------------------------------
+    def connect(self) -> None:
+        if self.is_connected:
+            return
+        self._new_session()
+        self._closing.clear()
+        self.serial = self._open()
+        try:
+            self.handshake = self._shake_hands()
+            self._state_time = time.monotonic()
+            self._reader = threading.Thread(target=self._read_loop, name="jackal-reader", daemon=True)
+            self._reader.start()  # the heartbeat must flow while the camera opens
+            self.camera = open_camera(self.camera_spec, self.fisheye)
+        except BaseException:
+            self.disconnect()
+            raise
+        atexit.register(self.disconnect)
+
+    def _open(self) -> serial.Serial:
+        try:
+            return serial.Serial(self.port, self.baudrate, timeout=READ_TIMEOUT_S, write_timeout=0.5, exclusive=True)
+        except (serial.SerialException, OSError, ValueError) as e:
+            reason = OPEN_HINTS.get(getattr(e, "errno", None), str(e))
+            raise ConnectionError(f"cannot open {self.port}: {reason}") from None
+
+    def _shake_hands(self) -> P.HelloAck:
+        deadline, heard = time.monotonic() + self.handshake_timeout_s, 0
+        hello = P.encode(P.Hello(P.VERSION))
+        while time.monotonic() < deadline:
+            self._write(hello)
+            resend = min(time.monotonic() + 0.25, deadline)
+            while time.monotonic() < resend:
+                data = self._read_serial()
+                heard += len(data)
+                for message in self.parser.feed(data):
+                    if isinstance(message, P.HelloAck):
+                        if message.version != P.VERSION:
+                            raise ConnectionError(
+                                f"{self.port}: the robot side speaks protocol v{message.version}, this laptop "
+                                f"v{P.VERSION}: run the same commit of this repository on both")
+                        return message
+        what = f"sent {heard} bytes but no handshake" if heard else "did not answer"
+        raise ConnectionError(f"{self.port} {what} in {self.handshake_timeout_s:.1f} s: "
+                              "is it the robot side of the LaND serial shim (docs/protocol.md)?")
+
+    def disconnect(self) -> None:
+        """Stop the robot and close everything; safe to call twice, and after the port vanished."""
+        if self.serial is None:
+            return
+        atexit.unregister(self.disconnect)
+        if self.handshake is not None:  # only a robot in a session is sent anything
+            try:
+                self._send(P.Command, 0.0, 0.0)  # stop now rather than at the robot's watchdog
+            except ConnectionError:
+                pass  # the port is gone: the robot's watchdog stops it
+        self._closing.set()
+        if self._reader is not None:
+            self._reader.join()
+        self.serial.close()
+        self.serial = self.handshake = self._reader = None
+        if self.camera is not None:
+            self.camera.close()
+
+    # --- the link -----------------------------------------------------------------------------
+    def _read_serial(self) -> bytes:
+        try:
+            return self.serial.read(max(1, self.serial.in_waiting))
+        except (serial.SerialException, OSError) as e:
+            raise ConnectionError(f"lost the robot on {self.port}: {e}") from None
+
+    def _write(self, frame: bytes) -> None:
+        try:
+            with self._write_lock:
+                self.serial.write(frame)
+        except (serial.SerialException, OSError) as e:
+            raise ConnectionError(f"lost the robot on {self.port}: {e}") from None
+
+    def _send(self, kind, *fields) -> None:
+        self._write(P.encode(kind(next(self._seqs) & 0xFFFF, *fields)))
+
+    def _read_loop(self) -> None:
+        next_heartbeat = 0.0
+        try:
+            while not self._closing.is_set():
+                if time.monotonic() >= next_heartbeat:
+                    self._send(P.Heartbeat)
+                    next_heartbeat = time.monotonic() + P.HEARTBEAT_S
+                for message in self.parser.feed(self._read_serial()):
+                    if isinstance(message, P.State):
+                        self._on_state(message)
+        except ConnectionError as e:
+            if not self._closing.is_set():
+                with self._arrived:
+                    self._error = str(e)
+                    self._arrived.notify_all()
+
+    def _on_state(self, state: P.State) -> None:
+        risen = state.status & ~self.status & WARN_STATUS
+        for bit, name in P.STATUS_NAMES.items():
+            if risen & bit:
+                print(f"robot: {name}", file=sys.stderr)
+        self.status = state.status
+        with self._arrived:
+            if self._state is not None and self._state.engaged and not state.engaged:
+                self._disengagements += 1  # counted here: an observation may come several states later
+            self._state, self._state_time, self._fresh = state, time.monotonic(), True
+            self._arrived.notify_all()
+
+    # --- the robot interface ------------------------------------------------------------------
+    def get_observation(self) -> Observation:
+        """The newest state and camera image; waits for a state newer than the last observation's."""
+        if not self.is_connected:
+            raise ConnectionError("the Jackal is not connected: call connect() first")
+        with self._arrived:
+            while not (self._fresh or self._error):
+                remaining = self._state_time + self.stall_timeout_s - time.monotonic()
+                if remaining <= 0:
+                    self._error = (f"no state from the robot on {self.port} for {self.stall_timeout_s:.1f} s: "
+                                   "the link stalled")
+                    break
+                self._arrived.wait(remaining)
+            if self._error:
+                raise ConnectionError(self._error)
+            state, self._fresh = self._state, False
+            flipped = self._disengagements > self._disengagements_seen
+            self._disengagements_seen = self._disengagements
+        disengaged = flipped and self._engaged  # the person took over from autonomy
+        engaged = state.engaged and not disengaged
+        new_stretch = engaged and not self._engaged
+        self._engaged = engaged
+        pose = np.array([state.x, state.y, state.yaw])
+        return Observation(image=self.camera.read(pose), engaged=engaged, disengaged=disengaged,
+                           reason=REASON_HUMAN if disengaged else REASON_NONE, pose=pose,
+                           odometry=state.odometry, new_stretch=new_stretch)
+
+    def send_action(self, heading_change: float) -> None:
+        """Drive on at `speed`, turning `heading_change` rad over the next 0.5 m."""
+        turn = min(max(float(heading_change), -TURN_LIMIT), TURN_LIMIT)
+        if not (self._engaged and self._state.engaged):
+            return  # the person is driving: nothing autonomous goes out
+        self._send(P.Command, self.speed, turn * self.speed / STEP_M)
+
+
+def add_arguments(parser) -> None:
+    """The Jackal's command-line options, for every script that takes --robot PORT."""
+    group = parser.add_argument_group("the Jackal (with --robot PORT)")
+    group.add_argument("--camera", default="0",
+                       help="front camera: a device index or path, a video file, an image file, or 'sim' "
+                            "(the simulator's view at the odometry pose, for dry runs with tools/jackal_emulator.py)")
+    group.add_argument("--calibration", metavar="JSON",
+                       help="fisheye intrinsics of the camera (land/camera.py Fisheye fields); default: the original's")
+    group.add_argument("--speed", type=float, default=SPEED_MPS, help="forward speed in m/s")
+
+
+def options(args) -> dict:
+    """make_robot() keyword arguments from those options; raises CameraError for a bad calibration file."""
+    fisheye = Fisheye.from_json(args.calibration) if args.calibration else None
+    return dict(camera=args.camera, speed=args.speed, fisheye=fisheye)

@@ -1,0 +1,54 @@
+"""Metrics: AUROC of the disengagement predictions, and the paper's distance-until-disengagement
+statistics (IV, Table I, Fig. 7) over trajectories (stretches of engaged autonomy)."""
+
+import numpy as np
+
+from .spec import REASON_NAMES
+
+
+def auroc(scores: np.ndarray, labels: np.ndarray) -> float:
+    """Area under the ROC curve (Mann-Whitney U, ties counted half). nan if one class is missing."""
+    scores, labels = np.asarray(scores, float).ravel(), np.asarray(labels).ravel().astype(bool)
+    n_pos, n_neg = labels.sum(), (~labels).sum()
+    if n_pos == 0 or n_neg == 0:
+        return float("nan")
+    order = np.argsort(scores, kind="mergesort")
+    ranks = np.empty(len(scores))
+    sorted_scores = scores[order]
+    # Average rank for tied scores.
+    _, first, counts = np.unique(sorted_scores, return_index=True, return_counts=True)
+    avg = first + (counts - 1) / 2.0 + 1.0
+    ranks[order] = np.repeat(avg, counts)
+    return float((ranks[labels].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+def distance_stats(metres: list[float], disengaged: list[bool], reasons: list[int]) -> dict:
+    """Table I's metric and Fig. 7's summary from trajectories.
+
+    average_m: engaged metres per disengagement (total distance / number of disengagements), the
+    paper's "average distance until disengagement"; trajectories cut short by the end of the drive
+    count their distance but no disengagement.
+    """
+    metres = np.asarray(metres, float)
+    disengaged = np.asarray(disengaged, bool)
+    n = int(disengaged.sum())
+    counts = {REASON_NAMES[r]: int(sum(1 for r2, d in zip(reasons, disengaged) if d and r2 == r))
+              for r in sorted(set(int(r) for r, d in zip(reasons, disengaged) if d))}
+    return {
+        "distance_m": float(metres.sum()),
+        "trajectories": int(len(metres)),
+        "disengagements": n,
+        "average_m": float(metres.sum() / n) if n else None,  # None: no disengagement at all
+        "median_m": float(np.median(metres)) if len(metres) else 0.0,
+        "longest_m": float(metres.max()) if len(metres) else 0.0,
+        "fraction_over_50m": float((metres > 50).mean()) if len(metres) else 0.0,
+        "reasons": counts,
+    }
+
+
+def survival_curve(metres) -> tuple[np.ndarray, np.ndarray]:
+    """Fig. 7: for each distance x, the fraction of trajectories that travelled at least x."""
+    m = np.sort(np.asarray(metres, float))
+    x = np.concatenate([[0.0], m])
+    frac = 1.0 - np.arange(len(m) + 1) / max(len(m), 1)
+    return x, frac

@@ -1,0 +1,154 @@
+"""Planning and control (paper III-C, eqs. 2-3): the zeroth-order optimiser of Nagabandi et al. 2019
+(PDDM), as in the original code (reference.md), with one iteration per control step.
+
+    shift     m_shift[h] = m[min(h + 1, H - 1)]                          (warm start)
+    noise     eps ~ N(0, (sigma * (upper - lower) / 2)^2)
+    filter    a_0 = beta * (m[0] + eps_0) + (1 - beta) * m[0]
+              a_h = beta * (m_shift[h] + eps_h) + (1 - beta) * a_{h-1},   clipped to the limits
+    cost      C = sum_h d_hat_{t+h} + alpha * ||a_{t+h} - g||^2              (eq. 2)
+    update    p_i = exp(gamma * (-C_i - max(-C))) / Z,   m_new = sum_i p_i a_i
+    execute   m_new[0] (MPC), keep m_new as the next warm start
+
+The image is encoded once per step and the LSTM state is broadcast over the N samples; the rollout
+runs in chunks that fit the CPU's cache (the same weights and the same numbers as model.rollout).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from .model import DisengagementModel
+from .spec import STEP_M, TURN_LIMIT
+
+
+@dataclass
+class PlannerConfig:
+    num_samples: int = 8192  # N
+    sigma: float = 1.0
+    beta: float = 0.5
+    gamma: float = 50.0
+    alpha: float = 0.0  # weight of the goal-heading term of eq. 2 (0: no junctions to choose at)
+    goal: float = 0.0  # g, the desired heading change
+    code_cost: bool = False  # the original code's cost: 0.5^h weights (sum H), + 0.05 a^2, mean over h
+    chunk: int = 1024  # samples per rollout chunk (cache-sized)
+    seed: int = 0
+
+
+class FastRollout:
+    """model.rollout for one image and many action sequences, without autograd, chunked."""
+
+    def __init__(self, model: DisengagementModel):
+        lstm = model.lstm
+        hidden = lstm.hidden_size
+        # Gates reordered (i, f, o | g) so one sigmoid covers three of them.
+        order = torch.cat([torch.arange(0, 2 * hidden), torch.arange(3 * hidden, 4 * hidden),
+                           torch.arange(2 * hidden, 3 * hidden)])
+        self.w_ih = lstm.weight_ih_l0.detach()[order].t().contiguous()
+        self.w_hh = lstm.weight_hh_l0.detach()[order].t().contiguous()
+        self.bias = (lstm.bias_ih_l0 + lstm.bias_hh_l0).detach()[order].contiguous()
+        self.hidden = hidden
+        self.model = model
+
+    @torch.inference_mode()
+    def __call__(self, h0: torch.Tensor, c0: torch.Tensor, actions: torch.Tensor, chunk: int) -> torch.Tensor:
+        """(h0, c0) of shape (1, hidden), actions (N, H) -> logits (N, H)."""
+        m, hd = self.model, self.hidden
+        n, horizon = actions.shape
+        x = m.action_embedding((actions / TURN_LIMIT).unsqueeze(-1))  # (N, H, E)
+        recurrent0 = h0 @ self.w_hh  # every sample starts from the same state: one product for all
+        logits = torch.empty(n, horizon)
+        for s in range(0, n, chunk):
+            e = min(s + chunk, n)
+            gates_in = torch.addmm(self.bias, x[s:e].reshape(-1, x.shape[-1]), self.w_ih).view(e - s, horizon, -1)
+            c, h = c0, None
+            outputs = []
+            for k in range(horizon):
+                g = gates_in[:, 0] + recurrent0 if k == 0 else torch.addmm(gates_in[:, k], h, self.w_hh)
+                g[:, : 3 * hd].sigmoid_()
+                g[:, 3 * hd:].tanh_()
+                c = torch.addcmul(g[:, hd: 2 * hd] * c, g[:, :hd], g[:, 3 * hd:])
+                h = torch.tanh(c).mul_(g[:, 2 * hd: 3 * hd])
+                outputs.append(h)
+            logits[s:e] = m.output_head(torch.stack(outputs, 1)).squeeze(-1)
+        return logits
+
+
+class Planner:
+    """The LaND policy: plan(image) -> heading change for the next 0.5 m."""
+
+    def __init__(self, model: DisengagementModel, config: PlannerConfig = PlannerConfig()):
+        self.model, self.config = model.eval(), config
+        self.horizon = model.config.horizon
+        self.rollout = FastRollout(model)
+        self.generator = torch.Generator().manual_seed(config.seed)
+        h = np.arange(self.horizon)
+        weights = 0.5**h * self.horizon / (0.5**h).sum() if config.code_cost else np.ones(self.horizon)
+        self.weights = torch.tensor(weights, dtype=torch.float32)
+        self.reset()
+
+    def reset(self) -> None:
+        """A fresh stretch: forget the warm start."""
+        self.mean = torch.zeros(self.horizon)
+        self.last = None  # (actions, probabilities, best index) of the last step, for the viewers
+
+    def noise(self) -> torch.Tensor:
+        """eps ~ N(0, (sigma * (upper - lower) / 2)^2), shape (N, H)."""
+        std = self.config.sigma * TURN_LIMIT  # (upper - lower) / 2 = TURN_LIMIT
+        return torch.randn(self.config.num_samples, self.horizon, generator=self.generator) * std
+
+    def sample(self, mean: torch.Tensor, eps: torch.Tensor) -> torch.Tensor:
+        """Filtered action sequences around the warm-started mean (N, H), as the original code."""
+        beta = self.config.beta
+        shifted = torch.cat([mean[1:], mean[-1:]])
+        actions = torch.empty_like(eps)
+        actions[:, 0] = beta * (mean[0] + eps[:, 0]) + (1 - beta) * mean[0]
+        for h in range(1, eps.shape[1]):
+            actions[:, h] = beta * (shifted[h] + eps[:, h]) + (1 - beta) * actions[:, h - 1]
+        return actions.clamp_(-TURN_LIMIT, TURN_LIMIT)
+
+    def cost(self, prob: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        cfg = self.config
+        per_step = self.weights * prob + cfg.alpha * (actions - cfg.goal) ** 2  # eq. 2
+        if cfg.code_cost:
+            return (per_step + 0.05 * actions**2).mean(1)
+        return per_step.sum(1)
+
+    def update(self, actions: torch.Tensor, cost: torch.Tensor) -> torch.Tensor:
+        """The reward-weighted mean of the samples (softmax of -gamma * cost)."""
+        score = -cost
+        p = torch.exp(self.config.gamma * (score - score.max()))
+        p /= p.sum()
+        return (p[:, None] * actions).sum(0)
+
+    @torch.inference_mode()
+    def __call__(self, obs) -> float:
+        image = torch.from_numpy(np.ascontiguousarray(obs.image))[None]
+        h0, c0 = self.model.initial_state(image)  # the image is encoded once per step
+        actions = self.sample(self.mean, self.noise())
+        prob = torch.sigmoid(self.rollout(h0, c0, actions, self.config.chunk))
+        cost = self.cost(prob, actions)
+        self.mean = self.update(actions, cost)
+        self.last = (h0, c0, actions, prob)
+        return float(self.mean[0])
+
+    @torch.inference_mode()
+    def candidate_paths(self, count: int = 64) -> tuple[np.ndarray, np.ndarray] | None:
+        """Fig. 8: a subsample of the last step's candidates as robot-frame paths (K, H+1, 2) with
+        their mean predicted probability of disengagement; row 0 is the executed plan (the new mean)."""
+        if self.last is None:
+            return None
+        h0, c0, actions, prob = self.last
+        pick = torch.randperm(len(actions), generator=self.generator)[: count - 1]
+        executed = torch.sigmoid(self.rollout(h0, c0, self.mean[None], 1)).mean(1)
+        seqs = torch.cat([self.mean[None], actions[pick]]).numpy()
+        probs = torch.cat([executed, prob[pick].mean(1)]).numpy()
+        return paths_of(seqs), probs
+
+
+def paths_of(actions: np.ndarray) -> np.ndarray:
+    """Heading-change sequences (K, H) -> robot-frame positions (K, H+1, 2) with the original path
+    model: yaw += turn; pos += 0.5 * (cos yaw, sin yaw)."""
+    yaw = np.cumsum(actions, axis=1)
+    steps = STEP_M * np.stack([np.cos(yaw), np.sin(yaw)], -1)
+    return np.concatenate([np.zeros((len(actions), 1, 2)), np.cumsum(steps, axis=1)], 1)

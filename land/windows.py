@@ -1,0 +1,68 @@
+"""Training windows for eq. 1 (paper III-B): (o_t, a_{t:t+H}, d_{t:t+H}) with the original's two changes.
+
+Padding: a window that runs past the end of a stretch that ended in a disengagement is filled with
+actions drawn from the dataset and labels that stay disengaged (the "disengagement extension").
+A stretch that ended without one (the drive or the scene ended) has no labels past its end, so
+its last H-1 frames start no window.
+
+Balancing: half of every minibatch starts where the window holds a disengagement, half elsewhere.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .dataset import Frames
+
+
+@dataclass
+class Windows:
+    """Valid window starts and what is needed to build any window without copying images."""
+
+    starts: np.ndarray  # frame indices t that start a window
+    positive: np.ndarray  # (len(starts),) the window holds a disengagement
+    stretch_end: np.ndarray  # per frame: index one past the end of its stretch
+    ended: np.ndarray  # per frame: its stretch ended in a disengagement
+    horizon: int
+
+    @classmethod
+    def of(cls, frames: Frames, horizon: int, subset: np.ndarray | None = None) -> "Windows":
+        n = len(frames)
+        bounds = np.flatnonzero(np.r_[True, frames.stretch[1:] != frames.stretch[:-1], True])
+        lengths = np.diff(bounds)
+        stretch_end = np.repeat(bounds[1:], lengths)
+        ended = np.repeat(frames.disengaged[bounds[1:] - 1], lengths)
+        t = np.arange(n)
+        valid = ended | (t + horizon <= stretch_end)
+        if subset is not None:
+            valid &= subset
+        starts = t[valid]
+        return cls(starts, ended[starts] & (starts + horizon >= stretch_end[starts]), stretch_end, ended, horizon)
+
+    def build(self, frames: Frames, starts: np.ndarray, rng: np.random.Generator, pad_actions: np.ndarray):
+        """(frame indices, actions (B, H), labels (B, H)) of the windows starting at `starts`."""
+        h = np.arange(self.horizon)
+        idx = starts[:, None] + h[None, :]
+        end = self.stretch_end[starts][:, None]
+        inside = idx < end
+        actions = np.where(inside, frames.turn[np.minimum(idx, len(frames) - 1)],
+                           rng.choice(pad_actions, size=idx.shape))
+        labels = self.ended[starts][:, None] & (idx >= end - 1)  # d = 1 from the disengagement on
+        return starts, actions.astype(np.float32), labels.astype(np.float32)
+
+    def balanced(self, batch_size: int, rng: np.random.Generator) -> np.ndarray:
+        """Window starts, half with a disengagement and half without (eq. 1's minibatches)."""
+        pos, neg = self.starts[self.positive], self.starts[~self.positive]
+        k = batch_size // 2
+        return np.concatenate([rng.choice(pos, k), rng.choice(neg, batch_size - k)])
+
+
+def split_by_stretch(frames: Frames, holdout: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Boolean masks (train, holdout) over frames; whole stretches go to one side."""
+    ids = np.unique(frames.stretch)
+    rng = np.random.default_rng(seed)
+    held = rng.random(len(ids)) < holdout
+    if holdout > 0 and not held.any():
+        held[rng.integers(len(ids))] = True
+    mask = np.isin(frames.stretch, ids[held])
+    return ~mask, mask

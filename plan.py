@@ -1,0 +1,106 @@
+"""Stage 3 (paper III-C, eqs. 2-3): the real-time MPC controller that drives with LaND.
+
+    python plan.py --sim --checkpoint runs/land/model.safetensors --km 0.5 --rrd plan.rrd
+    python plan.py --robot /dev/ttyUSB0 --checkpoint runs/land/model.safetensors
+
+Every control step encodes the camera image once, samples N = 8192 heading-change sequences with
+the warm-started, filtered noise of the original optimiser, scores them with the disengagement
+model (eq. 2), takes their reward-weighted mean and executes its first action (land/planner.py).
+It reports the control rate. On the robot it records the run (Alg. 1's data collection) so the
+finetuning experiment can be run exactly as in the sim.
+"""
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from land.dataset import DatasetError, Recorder
+from land.drive import reason_counts, run
+from land.model import CheckpointError, load
+from land.planner import Planner, PlannerConfig
+from land import jackal
+from land.robot import make_robot
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--sim", action="store_true", help="drive the 2D sidewalk simulator")
+    where.add_argument("--robot", metavar="PORT", help="drive the Jackal through the serial shim on PORT")
+    p.add_argument("--checkpoint", required=True, help="LaND model from train.py (model.safetensors)")
+    p.add_argument("--km", type=float, default=0.5, help="kilometres of engaged driving")
+    p.add_argument("--seed", type=int, default=100_000, help="first sim scene (100000 and up: test sidewalks)")
+    p.add_argument("--out", help="record the run into this dataset (default on the robot: data/jackal_land_TIME)")
+    p.add_argument("--realtime", action="store_true", help="sim: pace the loop to the robot's speed (1 m/s)")
+    p.add_argument("--rerun", action="store_true", help="live view of the candidate paths (Fig. 8)")
+    p.add_argument("--rrd", help="save the live view to this .rrd file instead (no display needed)")
+    cfg = PlannerConfig()
+    p.add_argument("--num-samples", type=int, default=cfg.num_samples, help="N, sampled action sequences")
+    p.add_argument("--sigma", type=float, default=cfg.sigma, help="noise scale, in half action ranges")
+    p.add_argument("--beta", type=float, default=cfg.beta, help="noise filter coefficient")
+    p.add_argument("--gamma", type=float, default=cfg.gamma, help="reward-weighting temperature")
+    p.add_argument("--alpha", type=float, default=cfg.alpha, help="weight of the goal-heading term (eq. 2)")
+    p.add_argument("--goal", type=float, default=cfg.goal, help="goal heading change g (rad)")
+    p.add_argument("--code-cost", action="store_true",
+                   help="the original code's cost: 0.5^h weights, + 0.05 a^2, mean over the horizon")
+    jackal.add_arguments(p)
+    args = p.parse_args(argv)
+    if args.km <= 0 or args.num_samples < 1:
+        p.error("--km and --num-samples must be positive")
+    if args.robot and not args.out:
+        args.out = time.strftime("data/jackal_land_%Y%m%d-%H%M%S")
+    return args
+
+
+class Timed:
+    """The planner, timed per control step, and paced to real time on request."""
+
+    def __init__(self, planner: Planner, period_s: float | None = None):
+        self.planner, self.period_s, self.times, self._next = planner, period_s, [], None
+        self.reset, self.candidate_paths = planner.reset, planner.candidate_paths
+
+    def __call__(self, obs) -> float:
+        start = time.perf_counter()
+        turn = self.planner(obs)
+        self.times.append(time.perf_counter() - start)
+        if self.period_s:
+            self._next = (self._next or start) + self.period_s
+            time.sleep(max(0.0, self._next - time.perf_counter()))
+        return turn
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        model, _ = load(args.checkpoint, "land")
+        planner = Planner(model, PlannerConfig(num_samples=args.num_samples, sigma=args.sigma, beta=args.beta,
+                                               gamma=args.gamma, alpha=args.alpha, goal=args.goal,
+                                               code_cost=args.code_cost))
+        robot = make_robot(args.sim, args.robot, seed=args.seed, **jackal.options(args))
+        recorder = Recorder(args.out, robot_type="sim2d" if args.sim else "jackal") if args.out else None
+    except (CheckpointError, DatasetError, ValueError, ConnectionError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    from land.spec import SPEED_MPS, STEP_M
+
+    policy = Timed(planner, STEP_M / SPEED_MPS if args.sim and args.realtime else None)
+    viewer = None
+    if args.rerun or args.rrd:
+        from land.viewer import Viewer
+
+        viewer = Viewer("land-plan", robot, rrd=args.rrd, spawn=args.rerun)
+    log, status = run(robot, policy, args.km * 1000, recorder, "LaND", viewer)
+    if policy.times:
+        ms = 1e3 * np.array(policy.times)
+        print(f"control rate: {1e3 / np.median(ms):.1f} Hz (planning {np.median(ms):.1f} ms median, "
+              f"{np.percentile(ms, 95):.1f} ms p95, N = {args.num_samples})")
+    if log is not None:
+        print(f"{log.metres / 1000:.2f} km, {log.disengagements} disengagements "
+              f"({log.metres / max(log.disengagements, 1):.1f} m each), {reason_counts(log)}")
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,60 @@
+"""evaluate.py's statistics, on constructed trajectories and on recordings; a short closed loop."""
+
+import json
+
+import numpy as np
+import pytest
+
+import evaluate
+import plan
+from land.metrics import auroc, distance_stats, survival_curve
+from land.spec import REASON_COLLISION, REASON_NONE, REASON_STREET
+
+
+def test_distance_statistics_on_constructed_trajectories():
+    metres = [10.0, 30.0, 60.0, 100.0, 5.0]
+    disengaged = [True, True, True, False, True]  # the last-but-one was cut short by the end of the drive
+    reasons = [REASON_STREET, REASON_COLLISION, REASON_STREET, REASON_NONE, REASON_COLLISION]
+    s = distance_stats(metres, disengaged, reasons)
+    assert s["distance_m"] == 205 and s["disengagements"] == 4 and s["trajectories"] == 5
+    assert s["average_m"] == pytest.approx(205 / 4)
+    assert s["median_m"] == 30 and s["longest_m"] == 100
+    assert s["fraction_over_50m"] == pytest.approx(2 / 5)
+    assert s["reasons"] == {"collision": 2, "street": 2}
+    x, frac = survival_curve(metres)
+    assert x.tolist() == [0, 5, 10, 30, 60, 100] and frac.tolist() == pytest.approx([1, 0.8, 0.6, 0.4, 0.2, 0])
+    assert distance_stats([40.0], [False], [REASON_NONE])["average_m"] is None  # no disengagement at all
+
+
+def test_auroc_matches_its_definition():
+    rng = np.random.default_rng(0)
+    scores, labels = rng.random(300), rng.random(300) < 0.3
+    pairs = [(s1 > s0) + 0.5 * (s1 == s0) for s1 in scores[labels] for s0 in scores[~labels]]
+    assert auroc(scores, labels) == pytest.approx(np.mean(pairs))
+    assert auroc([0.1, 0.2, 0.9, 0.8], [0, 0, 1, 1]) == 1.0
+    assert auroc([0.5, 0.5], [0, 1]) == 0.5
+
+
+def test_statistics_from_a_recorded_dataset(small_dataset, tmp_path):
+    assert evaluate.main(["--dataset", str(small_dataset), "--out", str(tmp_path)]) == 0
+    [r] = json.loads((tmp_path / "results.json").read_text())
+    assert r["distance_m"] == pytest.approx(600.0)  # 0.6 km recorded, 0.5 m a frame
+    assert r["disengagements"] == sum(t["disengaged"] for t in r["trajectories_list"]) > 50
+    assert "| random |" in (tmp_path / "table.md").read_text()
+    assert (tmp_path / "fig7.png").stat().st_size > 10_000
+
+
+def test_a_short_closed_loop_run_works(small_checkpoint, tmp_path, capsys):
+    out = tmp_path / "eval"
+    assert evaluate.main(["--sim", "--policy", "straight", f"land={small_checkpoint}", "--km", "0.05",
+                          "--num-samples", "256", "--out", str(out)]) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert [r["policy"] for r in results] == ["straight", "land"]
+    assert all(r["distance_m"] == pytest.approx(50.0) for r in results)
+    assert plan.main(["--sim", "--checkpoint", str(small_checkpoint), "--km", "0.03", "--num-samples", "256",
+                      "--out", str(tmp_path / "planned"), "--rrd", str(tmp_path / "plan.rrd")]) == 0
+    assert "control rate" in capsys.readouterr().out
+    assert (tmp_path / "plan.rrd").stat().st_size > 1000
+    from land.dataset import load
+
+    assert len(load([tmp_path / "planned"], images=False)) == 60

@@ -1,0 +1,86 @@
+"""The planner: the update equations on hand-checkable cases, the fast rollout, the behaviour."""
+
+import numpy as np
+import pytest
+import torch
+
+from land.model import DisengagementModel, ModelConfig
+from land.planner import Planner, PlannerConfig, paths_of
+from land.robot import Observation
+
+
+@pytest.fixture(scope="module")
+def model():
+    torch.manual_seed(0)
+    return DisengagementModel(ModelConfig()).eval()
+
+
+def _planner(model, **kw):
+    return Planner(model, PlannerConfig(**{"num_samples": 3, **kw}))
+
+
+def test_filtered_samples_follow_the_original_recursion(model):
+    p = _planner(model, beta=0.5)
+    mean = torch.tensor([0.1, 0.2, 0.3, -0.1])
+    eps = torch.tensor([[0.2, 0.0, 0.0, 0.0], [0.0, 0.4, -0.2, 0.0], [2.0, -2.0, 0.0, 0.0]])
+    a = p.sample(mean, eps)
+    # a_0 = b (m0 + e0) + (1 - b) m0;  a_h = b (m_shift[h] + e_h) + (1 - b) a_{h-1}, m_shift = (m1, m2, m3, m3)
+    assert a[0].tolist() == pytest.approx([0.2, 0.25, 0.075, -0.0125])
+    assert a[1].tolist() == pytest.approx([0.1, 0.4, 0.05, -0.025])
+    # clipped to [-0.5, 0.5] after the recursion, as the original: a_1 uses the unclipped a_0 = 1.1
+    assert a[2, 0] == pytest.approx(0.5) and a[2, 1] == pytest.approx(0.5 * (0.3 - 2.0) + 0.5 * 1.1)
+
+
+def test_update_is_the_softmax_of_minus_gamma_cost_weighted_mean(model):
+    p = _planner(model, gamma=2.0)
+    actions = torch.tensor([[0.1, 0.1, 0.1, 0.1], [-0.2, 0.0, 0.2, 0.4], [0.4, 0.4, 0.4, 0.4]])
+    cost = torch.tensor([1.0, 0.5, 3.0])
+    w = np.exp(-2.0 * (np.array([1.0, 0.5, 3.0]) - 0.5))
+    w /= w.sum()
+    np.testing.assert_allclose(p.update(actions, cost).numpy(), w @ actions.numpy(), rtol=1e-6)
+
+
+def test_cost_is_eq_2(model):
+    p = _planner(model, alpha=2.0, goal=0.1)
+    prob = torch.tensor([[0.1, 0.2, 0.3, 0.4]])
+    actions = torch.tensor([[0.1, 0.3, -0.1, 0.1]])
+    # sum_h d_h + alpha * (a_h - g)^2 = 1.0 + 2 * (0 + 0.04 + 0.04 + 0)
+    assert float(p.cost(prob, actions)) == pytest.approx(1.16)
+
+
+def test_fast_rollout_equals_the_model(model):
+    p = Planner(model, PlannerConfig(chunk=7))
+    image = torch.randint(0, 255, (1, 96, 192, 3), dtype=torch.uint8)
+    actions = torch.rand(50, 4) - 0.5
+    with torch.inference_mode():
+        h0, c0 = model.initial_state(image)
+        np.testing.assert_allclose(p.rollout(h0, c0, actions, 7).numpy(), model.rollout(h0, c0, actions).numpy(),
+                                   atol=1e-5)
+
+
+def test_the_planner_steers_away_from_what_the_model_predicts_disengages(model):
+    torch.manual_seed(0)
+    m = DisengagementModel(ModelConfig()).eval()
+    with torch.no_grad():  # make d_hat depend only on the actions: logit = 20 * a (left turns fail)
+        for p in m.parameters():
+            p.zero_()
+        m.action_embedding[0].weight[0, 0] = 1.0
+        m.action_embedding[2].weight[0, 0] = 1.0
+        m.lstm.bias_ih_l0[:] = -20  # gates closed ...
+        m.lstm.bias_ih_l0[128:192] = 0  # ... but the cell input g passes the embedding through
+        m.lstm.bias_ih_l0[192:256] = 20  # and the output gate is open
+        m.lstm.bias_ih_l0[0:64] = 20  # input gate open
+        m.lstm.weight_ih_l0[128, 0] = 5.0
+        m.output_head[0].weight[0, 0] = 20.0
+        m.output_head[2].weight[0, 0] = 1.0
+        m.output_head[2].bias[0] = -3.0
+    planner = Planner(m, PlannerConfig(num_samples=512))
+    obs = Observation(np.zeros((96, 192, 3), np.uint8), True, False, 0, np.zeros(3), 0.0)
+    turns = [planner(obs) for _ in range(5)]
+    assert all(t < 0 for t in turns[1:]), turns  # it learns to keep away from left turns
+
+
+def test_paths_follow_the_original_path_model():
+    p = paths_of(np.array([[0.0, 0.0], [np.pi / 2, 0.0]]))
+    np.testing.assert_allclose(p[0], [[0, 0], [0.5, 0], [1.0, 0]], atol=1e-9)
+    np.testing.assert_allclose(p[1], [[0, 0], [0, 0.5], [0, 1.0]], atol=1e-9)

@@ -1,0 +1,90 @@
+"""train.py: it learns, its checkpoints round-trip, and bad input gets a clear error."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+import train
+from land import model as M
+
+
+def test_a_briefly_trained_model_predicts_disengagement_better_than_chance(small_checkpoint):
+    meta = M.read_metadata(small_checkpoint)
+    assert meta["metrics"]["holdout_auroc"] > 0.75
+    assert meta["metrics"]["holdout_windows"] > 50
+    log = [json.loads(line) for line in (small_checkpoint.parent / "log.jsonl").read_text().splitlines()]
+    losses = [r["loss"] for r in log if "loss" in r]
+    assert np.mean(losses[-3:]) < np.mean(losses[:3])  # the training loss went down
+    assert (small_checkpoint.parent / "curves.png").stat().st_size > 10_000
+
+
+def test_checkpoint_holds_weights_and_both_configs(small_checkpoint):
+    model, meta = M.load(small_checkpoint, "land")
+    assert meta["schema"] == M.SCHEMA and meta["method"] == "land"
+    assert meta["model_config"]["encoder"] == "small_cnn" and meta["model_config"]["horizon"] == 4
+    assert meta["train_config"]["steps"] == 400 and meta["train_config"]["lr"] == 1e-4
+    image = torch.randint(0, 255, (2, 96, 192, 3), dtype=torch.uint8)
+    out = model(image, torch.zeros(2, 4))
+    assert out.shape == (2, 4) and torch.isfinite(out).all()
+
+
+def test_finetuning_starts_from_the_checkpoint(small_dataset, small_checkpoint, tmp_path):
+    out = tmp_path / "ft"
+    assert train.main(["--data", str(small_dataset), "--init", str(small_checkpoint), "--steps", "1",
+                       "--eval-every", "1", "--out", str(out)]) == 0
+    before, _ = M.load(small_checkpoint)
+    after, meta = M.load(out / "model.safetensors")
+    assert meta["train_config"]["init"] == str(small_checkpoint)
+    diffs = [float((a - b).abs().max()) for a, b in zip(before.state_dict().values(), after.state_dict().values())]
+    assert max(diffs) < 1e-2  # one small step away from the checkpoint, not a fresh initialisation
+
+
+def test_mobilenet_v2_is_one_flag_away():
+    m = M.DisengagementModel(M.ModelConfig(encoder="mobilenet_v2"))
+    out = m(torch.randint(0, 255, (1, 96, 192, 3), dtype=torch.uint8), torch.zeros(1, 4))
+    assert out.shape == (1, 4) and m.encoder.out_features == 1280 * 3 * 6
+
+
+def _error(capsys, argv):
+    assert train.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "\n" not in err
+    return err
+
+
+def test_bad_input_gets_a_clear_error(tmp_path, capsys, small_dataset):
+    import collect
+
+    assert "does not exist" in _error(capsys, ["--data", str(tmp_path / "nowhere"), "--out", str(tmp_path / "r")])
+    clean = tmp_path / "clean"  # the scripted policy on a short stretch: no disengagement at all
+    assert collect.main(["--sim", "--policy", "scripted", "--km", "0.1", "--out", str(clean)]) == 0
+    capsys.readouterr()
+    assert "no disengagement" in _error(capsys, ["--data", str(clean), "--out", str(tmp_path / "r")])
+    assert "does not exist" in _error(capsys, ["--data", str(small_dataset), "--init", str(tmp_path / "x.safetensors"),
+                                               "--out", str(tmp_path / "r")])
+    foreign = tmp_path / "foreign.safetensors"
+    from safetensors.torch import save_file
+
+    save_file({"w": torch.zeros(2)}, str(foreign))
+    assert "not a LaND checkpoint" in _error(capsys, ["--data", str(small_dataset), "--init", str(foreign),
+                                                      "--out", str(tmp_path / "r")])
+
+
+def test_an_empty_dataset_is_refused(tmp_path, capsys):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from land.dataset import FEATURES
+
+    root = tmp_path / "empty"
+    LeRobotDataset.create("local/empty", fps=2, features=FEATURES, root=root, use_videos=False).finalize()
+    err = _error(capsys, ["--data", str(root), "--out", str(tmp_path / "r")])
+    assert "empty" in err or "does not load" in err
+
+
+@pytest.mark.parametrize("flag", [["--steps", "0"], ["--holdout", "1.5"]])
+def test_bad_settings_are_refused(flag, capsys, tmp_path):
+    with pytest.raises(SystemExit) as e:
+        train.main(["--data", str(tmp_path), *flag])
+    assert e.value.code == 2
