@@ -18,4 +18,4 @@ test: setup  ## the tests (CPU, offline)
 	$(BIN)/python -m pytest -q tests
 
 quick: setup  ## the quick sim pipeline, end to end
-	$(BIN)/python pipeline.py --quick
+	$(BIN)/python algorithm1.py --quick

@@ -12,11 +12,11 @@ loses at most the last `--commit-every` seconds.
 import argparse
 import sys
 
+from land import jackal, planner, viewer
 from land.dataset import DatasetError, Recorder, push_to_hub
 from land.drive import reason_counts, run
 from land.model import CheckpointError
 from land.policies import make_policy
-from land import jackal
 from land.robot import make_robot
 
 
@@ -38,9 +38,8 @@ def parse_args(argv=None):
     p.add_argument("--commit-every", type=float, default=20.0,
                    help="seconds between crash-safe commits: a kill loses at most about this much")
     p.add_argument("--push-to-hub", metavar="USER/NAME", help="upload the finished dataset to the Hugging Face Hub")
-    p.add_argument("--rerun", action="store_true", help="live view in the rerun viewer")
-    p.add_argument("--rrd", help="save the live view to this .rrd file instead (no display needed)")
-    p.add_argument("--num-samples", type=int, default=8192, help="planner samples N for --policy land")
+    viewer.add_arguments(p)
+    planner.add_arguments(p)
     jackal.add_arguments(p)
     args = p.parse_args(argv)
     if args.km is None and args.episodes is None:
@@ -56,19 +55,15 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     try:
         robot = make_robot(args.sim, args.robot, seed=args.seed, **jackal.options(args))
-        policy = make_policy(args.policy, robot, args.checkpoint, seed=args.seed, num_samples=args.num_samples)
+        policy = make_policy(args.policy, robot, args.checkpoint, seed=args.seed, planner=planner.config_of(args))
         recorder = Recorder(args.out, resume=args.resume, commit_every_s=args.commit_every,
                             robot_type="sim2d" if args.sim else "jackal")
     except (DatasetError, CheckpointError, ValueError, ConnectionError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    viewer = None
-    if args.rerun or args.rrd:
-        from land.viewer import Viewer
-
-        viewer = Viewer("land-collect", robot, rrd=args.rrd, spawn=args.rerun)
+    live = viewer.from_args(args, "land-collect", robot)
     metres = args.km * 1000 if args.km is not None else float("inf")
-    log, status = run(robot, policy, metres, recorder, f"collect {args.policy}", viewer, args.episodes)
+    log, status = run(robot, policy, metres, recorder, f"collect {args.policy}", live, args.episodes)
     if log is not None:
         print(f"this run: {log.metres / 1000:.2f} km, {log.disengagements} disengagements "
               f"({log.metres / max(log.disengagements, 1):.1f} m each), {reason_counts(log)}")

@@ -16,6 +16,7 @@ import json
 import sys
 from pathlib import Path
 
+from land import planner
 from land.dataset import DatasetError, load, stretches
 from land.drive import run
 from land.metrics import distance_stats, survival_curve
@@ -35,7 +36,7 @@ def parse_args(argv=None):
     p.add_argument("--km", type=float, default=2.3, help="engaged kilometres per policy (Table I: 2.3)")
     p.add_argument("--seed", type=int, default=TEST_SEED_BASE, help="first test scene")
     p.add_argument("--out", default="results/eval", help="directory for results.json, table.md, fig7.png")
-    p.add_argument("--num-samples", type=int, default=8192, help="planner samples N for land")
+    planner.add_arguments(p)
     args = p.parse_args(argv)
     if args.km <= 0:
         p.error("--km must be positive")
@@ -46,13 +47,14 @@ def evaluate_policy(spec: str, args) -> dict:
     """Drive one policy over the test sidewalks; its statistics and trajectories."""
     name, _, checkpoint = spec.partition("=")
     robot = make_robot(True, seed=args.seed)
-    policy = make_policy(name, robot, checkpoint or None, seed=args.seed, num_samples=args.num_samples)
+    policy = make_policy(name, robot, checkpoint or None, seed=args.seed, planner=planner.config_of(args))
     log, status = run(robot, policy, args.km * 1000, None, f"evaluate {name}")
     if status:
         raise KeyboardInterrupt if status == 130 else RuntimeError(f"evaluation of {name} stopped")
     trajectories = [{"metres": s.metres, "disengaged": s.disengaged, "reason": s.reason, "scene": s.scene_seed}
                     for s in log.stretches]
-    return summarise(name, trajectories, checkpoint or None)
+    label = f"{name} ({Path(checkpoint).parent.name})" if checkpoint else name
+    return summarise(label, trajectories, checkpoint or None)
 
 
 def summarise(name: str, trajectories: list[dict], checkpoint=None) -> dict:
@@ -64,7 +66,8 @@ def summarise(name: str, trajectories: list[dict], checkpoint=None) -> dict:
 def from_datasets(paths: list[str]) -> list[dict]:
     results = []
     for path in paths:
-        trajectories = [{"metres": m, "disengaged": d, "reason": r} for m, d, r in stretches(load([path], images=False))]
+        frames = load([path], images=False)
+        trajectories = [{"metres": m, "disengaged": d, "reason": r} for m, d, r in stretches(frames)]
         results.append(summarise(Path(path).name, trajectories))
     return results
 

@@ -16,11 +16,11 @@ import time
 
 import numpy as np
 
+from land import jackal, planner, viewer
 from land.dataset import DatasetError, Recorder
 from land.drive import reason_counts, run
 from land.model import CheckpointError, load
-from land.planner import Planner, PlannerConfig
-from land import jackal
+from land.planner import Planner
 from land.robot import make_robot
 
 
@@ -34,17 +34,8 @@ def parse_args(argv=None):
     p.add_argument("--seed", type=int, default=100_000, help="first sim scene (100000 and up: test sidewalks)")
     p.add_argument("--out", help="record the run into this dataset (default on the robot: data/jackal_land_TIME)")
     p.add_argument("--realtime", action="store_true", help="sim: pace the loop to the robot's speed (1 m/s)")
-    p.add_argument("--rerun", action="store_true", help="live view of the candidate paths (Fig. 8)")
-    p.add_argument("--rrd", help="save the live view to this .rrd file instead (no display needed)")
-    cfg = PlannerConfig()
-    p.add_argument("--num-samples", type=int, default=cfg.num_samples, help="N, sampled action sequences")
-    p.add_argument("--sigma", type=float, default=cfg.sigma, help="noise scale, in half action ranges")
-    p.add_argument("--beta", type=float, default=cfg.beta, help="noise filter coefficient")
-    p.add_argument("--gamma", type=float, default=cfg.gamma, help="reward-weighting temperature")
-    p.add_argument("--alpha", type=float, default=cfg.alpha, help="weight of the goal-heading term (eq. 2)")
-    p.add_argument("--goal", type=float, default=cfg.goal, help="goal heading change g (rad)")
-    p.add_argument("--code-cost", action="store_true",
-                   help="the original code's cost: 0.5^h weights, + 0.05 a^2, mean over the horizon")
+    viewer.add_arguments(p)  # with the candidate paths of Fig. 8
+    planner.add_arguments(p)
     jackal.add_arguments(p)
     args = p.parse_args(argv)
     if args.km <= 0 or args.num_samples < 1:
@@ -75,9 +66,7 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     try:
         model, _ = load(args.checkpoint, "land")
-        planner = Planner(model, PlannerConfig(num_samples=args.num_samples, sigma=args.sigma, beta=args.beta,
-                                               gamma=args.gamma, alpha=args.alpha, goal=args.goal,
-                                               code_cost=args.code_cost))
+        policy = Planner(model, planner.config_of(args))
         robot = make_robot(args.sim, args.robot, seed=args.seed, **jackal.options(args))
         recorder = Recorder(args.out, robot_type="sim2d" if args.sim else "jackal") if args.out else None
     except (CheckpointError, DatasetError, ValueError, ConnectionError) as e:
@@ -85,13 +74,9 @@ def main(argv=None) -> int:
         return 2
     from land.spec import SPEED_MPS, STEP_M
 
-    policy = Timed(planner, STEP_M / SPEED_MPS if args.sim and args.realtime else None)
-    viewer = None
-    if args.rerun or args.rrd:
-        from land.viewer import Viewer
-
-        viewer = Viewer("land-plan", robot, rrd=args.rrd, spawn=args.rerun)
-    log, status = run(robot, policy, args.km * 1000, recorder, "LaND", viewer)
+    policy = Timed(policy, STEP_M / SPEED_MPS if args.sim and args.realtime else None)
+    live = viewer.from_args(args, "land-plan", robot)
+    log, status = run(robot, policy, args.km * 1000, recorder, "LaND", live)
     if policy.times:
         ms = 1e3 * np.array(policy.times)
         print(f"control rate: {1e3 / np.median(ms):.1f} Hz (planning {np.median(ms):.1f} ms median, "

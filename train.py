@@ -8,6 +8,7 @@ over the horizon of the per-step binary cross-entropy (eq. 1), plus the original
 minibatches are half windows with a disengagement and half without; windows past a disengagement
 are padded (land/windows.py). Holdout by stretch of engaged autonomy, with loss, accuracy and
 AUROC. Writes runs/NAME/model.safetensors (weights + configs, land/model.py), log.jsonl, curves.png.
+--method bc | kendall trains the paper's comparisons on the same data (land/baselines.py).
 """
 
 import argparse
@@ -21,6 +22,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from land import baselines
 from land import model as M
 from land.dataset import DatasetError, load
 from land.metrics import auroc
@@ -31,11 +33,12 @@ from land.windows import Windows, split_by_stretch
 class TrainConfig:
     data: list[str] = field(default_factory=list)  # dataset directories
     out: str = "runs/land"  # run directory
-    method: str = "land"  # land (the baselines, bc and kendall, have their own trainers)
+    method: str = "land"  # land | bc | kendall (the baselines of paper IV, land/baselines.py)
     encoder: str = "small_cnn"  # small_cnn (CPU) | mobilenet_v2 (the paper's, for GPUs)
     imagenet_weights: str | None = None  # local MobileNetV2 ImageNet .pth (cannot be downloaded here)
     horizon: int = 4  # H
-    steps: int = 100_000  # paper: 100k
+    steps: int = 100_000  # paper: 100k (kendall: the VAE's steps)
+    rl_steps: int = 20_000  # kendall: offline DDPG steps (batch 256)
     batch_size: int = 32  # paper: 32
     lr: float = 1e-4  # Adam, paper: 1e-4
     l2: float = 1e-2  # L2 on kernels, as the original: l2 * mean_k 0.5 * mean(W_k^2)
@@ -50,11 +53,12 @@ class TrainConfig:
 HELP = {
     "data": "dataset directories in the LaND LeRobot format (several: Alg. 1 aggregates every round)",
     "out": "run directory: model.safetensors, log.jsonl, curves.png",
-    "method": "what to train: land (see baselines for bc and kendall)",
+    "method": "land, or a baseline: bc (behavioural cloning) | kendall (VAE + offline DDPG)",
     "encoder": "small_cnn (CPU default) or mobilenet_v2 (the paper's, randomly initialised)",
     "imagenet_weights": "torchvision MobileNetV2 ImageNet weights file, if you have one",
     "horizon": "planning horizon H of the model (paper: 4)",
-    "steps": "optimiser steps (paper: 100000)",
+    "steps": "optimiser steps (paper: 100000); for kendall, the VAE's",
+    "rl_steps": "kendall only: offline DDPG steps on the latent states",
     "batch_size": "minibatch size (paper: 32), half with a disengagement",
     "lr": "Adam learning rate (paper: 1e-4)",
     "l2": "L2 weight on kernels (original code: 1e-2)",
@@ -90,8 +94,10 @@ def device_of(name: str) -> torch.device:
     return torch.device("cuda" if name == "auto" and torch.cuda.is_available() else "cpu" if name == "auto" else name)
 
 
-def l2_penalty(model: M.DisengagementModel, weight: float) -> torch.Tensor:
-    kernels = model.kernels()
+def l2_penalty(model: torch.nn.Module, weight: float) -> torch.Tensor:
+    """The original's L2 on kernels (weight matrices and convolutions, not biases):
+    weight * mean over kernels of 0.5 * mean(W^2)."""
+    kernels = [p for p in model.parameters() if p.dim() > 1]
     return weight * torch.stack([0.5 * (k * k).mean() for k in kernels]).mean()
 
 
@@ -120,69 +126,51 @@ def evaluate(model, frames, windows: Windows, pad, device, cap: int, batch: int 
             "holdout_auroc": auroc(prob, labels.numpy()), "holdout_windows": int(len(starts))}
 
 
-def build_model(cfg: TrainConfig, device) -> tuple[M.DisengagementModel, M.ModelConfig]:
+def build_model(cfg: TrainConfig, device):
+    """The method's model: fresh, or the weights of --init (finetuning keeps its model config)."""
     if cfg.init:
         meta, state = M.load_state(cfg.init)
         if meta["method"] != cfg.method:
             raise M.CheckpointError(f"{cfg.init} holds a '{meta['method']}' model, not '{cfg.method}'")
         mcfg = M.ModelConfig(**meta["model_config"])
-        model = M.DisengagementModel(mcfg)
-        model.load_state_dict(state)
     else:
         mcfg = M.ModelConfig(encoder=cfg.encoder, horizon=cfg.horizon, imagenet_weights=cfg.imagenet_weights)
-        model = M.DisengagementModel(mcfg)
+    model = (M.DisengagementModel if cfg.method == "land" else baselines.MODELS[cfg.method])(mcfg)
+    if cfg.init:
+        model.load_state_dict(state)
     return model.to(device), mcfg
 
 
-def plot_curves(log: list[dict], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    evals = [r for r in log if "holdout_loss" in r]
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.2))
-    axes[0].plot([r["step"] for r in log if "loss" in r], [r["loss"] for r in log if "loss" in r], lw=0.8,
-                 label="train (balanced)")
-    axes[0].plot([r["step"] for r in evals], [r["holdout_loss"] for r in evals], "o-", label="holdout")
-    axes[0].set(xlabel="step", ylabel="eq. 1 loss", yscale="log")
-    axes[0].legend()
-    axes[1].plot([r["step"] for r in evals], [r["holdout_auroc"] for r in evals], "o-")
-    axes[1].set(xlabel="step", ylabel="holdout AUROC", ylim=(0.5, 1.0))
-    axes[2].plot([r["step"] for r in evals], [r["holdout_accuracy"] for r in evals], "o-")
-    axes[2].set(xlabel="step", ylabel="holdout accuracy")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+def loop(steps: int, batch_size: int, update, evaluate_fn, eval_every: int, desc: str, log: list) -> dict:
+    """The optimisation loop every method shares: progress bar, log, periodic holdout evaluation."""
+    t0, metrics = time.perf_counter(), {}
+    bar = tqdm(range(1, steps + 1), desc=desc, unit="step")
+    for step in bar:
+        loss = update()
+        if step % 50 == 0 or step == steps:
+            rate = step * batch_size / (time.perf_counter() - t0)
+            log.append({"stage": desc, "step": step, "loss": loss, "samples_per_s": rate})
+            shown = {k.replace("holdout_", "hold_"): f"{v:.3f}" for k, v in metrics.items() if isinstance(v, float)}
+            bar.set_postfix(loss=f"{loss:.3f}", samples_s=f"{rate:.0f}", **shown, refresh=False)
+        if evaluate_fn is not None and (step % eval_every == 0 or step == steps):
+            metrics = evaluate_fn()
+            log.append({"stage": desc, "step": step, **metrics})
+    bar.close()
+    return {**metrics, "samples_per_s": steps * batch_size / (time.perf_counter() - t0)}
 
 
-def train(cfg: TrainConfig) -> dict:
-    torch.manual_seed(cfg.seed)
-    rng = np.random.default_rng(cfg.seed)
-    device = device_of(cfg.device)
-    out = Path(cfg.out)
-
-    frames = load(cfg.data)
-    if not frames.disengaged.any():
-        raise DatasetError(f"no disengagement in {', '.join(cfg.data)}: LaND learns from disengagements, so "
-                           "record with a policy that fails sometimes")
-    model, mcfg = build_model(cfg, device)
-    cfg.horizon = mcfg.horizon  # a finetuned model keeps its own
-    train_mask, hold_mask = split_by_stretch(frames, cfg.holdout, cfg.seed)
+def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dict:
+    """Eq. 1 on padded, balanced windows (land/windows.py), plus the original's L2 on kernels."""
+    cfg.horizon = model.config.horizon  # a finetuned model keeps its own
     train_w = Windows.of(frames, cfg.horizon, train_mask)
     hold_w = Windows.of(frames, cfg.horizon, hold_mask)
     if not train_w.positive.any():
         raise DatasetError("every disengagement landed in the holdout split: record more data")
     pad = frames.turn[train_mask]  # padding actions are drawn from the (training) dataset's actions
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    print(f"{len(frames)} frames ({frames.disengaged.sum()} disengagements), {len(train_w.starts)} training and "
-          f"{len(hold_w.starts)} holdout windows; {sum(p.numel() for p in model.parameters()) / 1e6:.2f} M "
-          f"parameters ({mcfg.encoder}) on {device}")
+    print(f"{len(train_w.starts)} training and {len(hold_w.starts)} holdout windows")
 
-    log, t0, seen, metrics = [], time.perf_counter(), 0, {}
-    out.mkdir(parents=True, exist_ok=True)
-    bar = tqdm(range(1, cfg.steps + 1), desc="train", unit="step")
-    for step in bar:
+    def update() -> float:
         idx, acts, labels = train_w.build(frames, train_w.balanced(cfg.batch_size, rng), rng, pad)
         images, acts, labels = batch_tensors(frames, idx, acts, labels, device)
         logits = model(images, acts)
@@ -191,18 +179,127 @@ def train(cfg: TrainConfig) -> dict:
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
-        seen += cfg.batch_size
-        if step % 50 == 0 or step == cfg.steps:
-            rate = seen / (time.perf_counter() - t0)
-            log.append({"step": step, "loss": ce.item(), "samples_per_s": rate})
-            bar.set_postfix(loss=f"{ce.item():.3f}", samples_s=f"{rate:.0f}", **(
-                {"auroc": f"{metrics['holdout_auroc']:.3f}"} if metrics else {}), refresh=False)
-        if len(hold_w.starts) and (step % cfg.eval_every == 0 or step == cfg.steps):
-            metrics = evaluate(model, frames, hold_w, pad, device, cfg.eval_windows)
-            log.append({"step": step, **metrics})
-    bar.close()
-    metrics = {**metrics, "samples_per_s": seen / (time.perf_counter() - t0), "steps": cfg.steps,
-               "frames": len(frames), "disengagements": int(frames.disengaged.sum())}
+        return ce.item()
+
+    hold = (lambda: evaluate(model, frames, hold_w, pad, device, cfg.eval_windows)) if len(hold_w.starts) else None
+    return loop(cfg.steps, cfg.batch_size, update, hold, cfg.eval_every, "train land", log)
+
+
+def fit_bc(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dict:
+    """Behavioural cloning: classify the recorded heading change, leaving out 2 m before failures."""
+    keep = baselines.bc_keep(frames)
+    train_idx, hold_idx = np.flatnonzero(keep & train_mask), np.flatnonzero(keep & hold_mask)
+    labels = torch.from_numpy(baselines.bc_labels(frames.turn))
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    print(f"behavioural cloning on {len(train_idx)} frames ({(~keep).sum()} within 2 m of a disengagement left out)")
+
+    def update() -> float:
+        idx = rng.choice(train_idx, cfg.batch_size)
+        logits = model(torch.from_numpy(frames.image[idx]).to(device))
+        loss = torch.nn.functional.cross_entropy(logits, labels[idx].to(device))
+        opt.zero_grad(set_to_none=True)
+        (loss + l2_penalty(model, cfg.l2)).backward()
+        opt.step()
+        return loss.item()
+
+    @torch.no_grad()
+    def hold() -> dict:
+        model.eval()
+        idx = hold_idx[:cfg.eval_windows]
+        logits = torch.cat([model(torch.from_numpy(frames.image[idx[s:s + 512]]).to(device)).cpu()
+                            for s in range(0, len(idx), 512)])
+        model.train()
+        return {"holdout_loss": float(torch.nn.functional.cross_entropy(logits, labels[idx])),
+                "holdout_accuracy": float((logits.argmax(1) == labels[idx]).float().mean())}
+
+    return loop(cfg.steps, cfg.batch_size, update, hold if len(hold_idx) else None, cfg.eval_every, "train bc", log)
+
+
+def fit_kendall(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dict:
+    """Kendall et al.: the VAE on the images, then DDPG offline on its latent states."""
+    train_idx, hold_idx = np.flatnonzero(train_mask), np.flatnonzero(hold_mask)
+    vae_opt = torch.optim.Adam(model.vae.parameters(), lr=cfg.lr)
+
+    def vae_update() -> float:
+        loss = model.vae.loss(torch.from_numpy(frames.image[rng.choice(train_idx, cfg.batch_size)]).to(device))
+        vae_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        vae_opt.step()
+        return loss.item()
+
+    @torch.no_grad()
+    def vae_hold() -> dict:
+        idx = hold_idx[:512]
+        return {"holdout_loss": float(model.vae.loss(torch.from_numpy(frames.image[idx]).to(device)))}
+
+    vae_metrics = loop(cfg.steps, cfg.batch_size, vae_update, vae_hold if len(hold_idx) else None,
+                       cfg.eval_every, "train kendall VAE", log)
+    with torch.no_grad():  # every frame's latent state, once
+        latents = torch.cat([model.vae.encode(torch.from_numpy(frames.image[s:s + 512]).to(device))[0].cpu()
+                             for s in range(0, len(frames), 512)])
+    data = baselines.transitions(frames, latents, train_mask).to(device)
+    target = baselines.target_copy(model)
+    actor_opt = torch.optim.Adam(model.actor.parameters(), lr=3e-4)
+    critic_opt = torch.optim.Adam(model.critic.parameters(), lr=3e-4)
+    batch = 256
+    print(f"DDPG on {len(data)} transitions ({int(data.done.sum())} terminal, reward -1)")
+
+    def rl_update() -> float:
+        idx = torch.from_numpy(rng.integers(0, len(data), batch)).to(device)
+        critic_loss, _ = baselines.ddpg_update(model, target, data[idx], actor_opt, critic_opt)
+        return critic_loss
+
+    rl = loop(cfg.rl_steps, batch, rl_update, None, cfg.eval_every, "train kendall DDPG", log)
+    return {**vae_metrics, "ddpg_critic_loss": log[-1]["loss"], "ddpg_samples_per_s": rl["samples_per_s"]}
+
+
+def plot_curves(log: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    stages = list(dict.fromkeys(r["stage"] for r in log))
+    keys = [k for k in ("holdout_auroc", "holdout_accuracy") if any(k in r for r in log)]
+    fig, axes = plt.subplots(1, len(stages) + len(keys), figsize=(4 * (len(stages) + len(keys)), 3.2), squeeze=False)
+    for ax, stage in zip(axes[0], stages):
+        rows = [r for r in log if r["stage"] == stage]
+        ax.plot([r["step"] for r in rows if "loss" in r], [r["loss"] for r in rows if "loss" in r], lw=0.8,
+                label="train")
+        held = [r for r in rows if "holdout_loss" in r]
+        if held:
+            ax.plot([r["step"] for r in held], [r["holdout_loss"] for r in held], "o-", label="holdout")
+        ax.set(xlabel="step", ylabel="loss", title=stage, yscale="symlog")
+        ax.legend()
+    for ax, key in zip(axes[0][len(stages):], keys):
+        rows = [r for r in log if key in r]
+        ax.plot([r["step"] for r in rows], [r[key] for r in rows], "o-")
+        ax.set(xlabel="step", ylabel=key.replace("_", " "))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def train(cfg: TrainConfig) -> dict:
+    if cfg.method not in ("land", "bc", "kendall"):
+        raise ValueError(f"unknown method '{cfg.method}' (land | bc | kendall)")
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    device = device_of(cfg.device)
+    frames = load(cfg.data)
+    if not frames.disengaged.any():
+        raise DatasetError(f"no disengagement in {', '.join(cfg.data)}: LaND learns from disengagements, so "
+                           "record with a policy that fails sometimes")
+    model, mcfg = build_model(cfg, device)
+    train_mask, hold_mask = split_by_stretch(frames, cfg.holdout, cfg.seed)
+    print(f"{len(frames)} frames ({frames.disengaged.sum()} disengagements); {cfg.method}: "
+          f"{sum(p.numel() for p in model.parameters()) / 1e6:.2f} M parameters ({mcfg.encoder}) on {device}")
+    fit = {"land": fit_land, "bc": fit_bc, "kendall": fit_kendall}[cfg.method]
+    log: list[dict] = []
+    metrics = fit(cfg, model, frames, train_mask, hold_mask, device, rng, log)
+    metrics = {**metrics, "frames": len(frames), "disengagements": int(frames.disengaged.sum())}
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
     M.save(out / "model.safetensors", model.cpu(), cfg.method, mcfg, asdict(cfg), metrics)
     with open(out / "log.jsonl", "w") as f:
         f.writelines(json.dumps(r) + "\n" for r in log)

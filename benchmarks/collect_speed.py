@@ -14,36 +14,17 @@ to count its frames, and deletes it.
 
 import argparse
 import os
-import platform
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
-from importlib.metadata import version
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_KM, TARGET_S = 17.4, 180.0
-
-
-def _version(package: str) -> str:
-    try:
-        return version(package)
-    except Exception:  # PackageNotFoundError, e.g. while the venv is being reinstalled
-        return "?"
-
-
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    libs = ", ".join(f"{p} {_version(p)}" for p in ("numpy", "pymunk", "opencv-python-headless", "lerobot"))
-    return (f"machine: {cpu}, {os.cpu_count()} cores, python {platform.python_version()}, {libs}; "
-            f"load average {os.getloadavg()[0]:.2f} (other work on a shared machine skews the figures)")
+sys.path.insert(0, str(ROOT))
+from benchmarks._machine import describe  # noqa: E402
 
 
 def main() -> int:
@@ -52,7 +33,7 @@ def main() -> int:
     p.add_argument("--policy", default="scripted", help="collect.py --policy")
     p.add_argument("--keep", action="store_true", help="keep the dataset and print its path")
     args = p.parse_args()
-    print(machine(), flush=True)
+    print(describe("numpy", "pymunk", "opencv-python-headless", "lerobot"), flush=True)
     target = TARGET_S * args.km / PAPER_KM
 
     tmp = tempfile.mkdtemp(prefix="land_bench_")

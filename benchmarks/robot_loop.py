@@ -16,12 +16,10 @@ stream. That run measures the driver and the camera alone.
 
 import argparse
 import os
-import platform
 import statistics
 import sys
 import tempfile
 import time
-from importlib.metadata import version
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -31,6 +29,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
+from benchmarks._machine import describe  # noqa: E402
 from land.camera import Preprocess  # noqa: E402
 from land.jackal import Jackal  # noqa: E402
 from land.model import CheckpointError  # noqa: E402
@@ -38,18 +37,6 @@ from land.policies import Straight, make_policy  # noqa: E402
 from tools.jackal_emulator import JackalEmulator  # noqa: E402
 
 TARGET_HZ = 10.0
-
-
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    packages = ", ".join(f"{p} {version(p)}" for p in ("numpy", "opencv-python-headless", "torch", "pyserial"))
-    return (f"{cpu}, {os.cpu_count()} cores, python {platform.python_version()}, {packages}; "
-            f"load average {os.getloadavg()[0]:.2f}")
 
 
 def synthetic_video(path: Path, seconds: float = 4.0, fps: int = 30) -> str:
@@ -74,7 +61,7 @@ def main(argv=None) -> int:
     p.add_argument("--camera", help="a 640x480 video file to play as the camera (default: a synthetic one)")
     p.add_argument("--steps", type=int, default=200, help="timed control steps, after 10 untimed ones")
     args = p.parse_args(argv)
-    print(f"machine: {machine()}")
+    print(describe("numpy", "opencv-python-headless", "torch", "pyserial"))
     with tempfile.TemporaryDirectory() as tmp, JackalEmulator() as emulator:
         camera = args.camera or synthetic_video(Path(tmp) / "camera.avi")
         frame = cv2.VideoCapture(camera).read()[1]

@@ -23,15 +23,15 @@ for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import json  # noqa: E402
-import platform  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import time  # noqa: E402
-from importlib.metadata import version  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PUSHT_PYTHON = ROOT / "benchmarks" / ".pusht-venv" / "bin" / "python"
+sys.path.insert(0, str(ROOT))
+from benchmarks._machine import describe  # noqa: E402
 
 # Runs in the pusht venv: argv = core, seed, steps, warmup; prints one JSON line.
 PUSHT_CHILD = r"""
@@ -58,26 +58,6 @@ dt = time.perf_counter() - t0
 print(json.dumps({"steps_per_s": steps / dt, "versions": {p: version(p) for p in
       ("gym-pusht", "gymnasium", "pymunk", "pygame", "numpy", "opencv-python")}}))
 """
-
-
-def _version(package: str) -> str:
-    try:
-        return version(package)
-    except Exception:  # PackageNotFoundError, e.g. while the venv is being reinstalled
-        return "?"
-
-
-def machine(core: int) -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    libs = ", ".join(f"{p} {_version(p)}" for p in ("numpy", "pymunk", "opencv-python-headless", "gymnasium"))
-    return (f"machine: {cpu}, {os.cpu_count()} cores (pinned to core {core}), "
-            f"python {platform.python_version()}, {libs}; "
-            f"load average {os.getloadavg()[0]:.2f} (other work on a shared machine skews the figures)")
 
 
 def ours(seed: int, steps: int, warmup: int) -> float:
@@ -126,7 +106,7 @@ def main() -> int:
 
     cv2.setNumThreads(1)
     sys.path.insert(0, str(ROOT))
-    print(machine(args.core))
+    print(describe("numpy", "pymunk", "opencv-python-headless", "gymnasium", note=f"pinned to core {args.core}"))
 
     have_pusht = not args.no_pusht and args.pusht_python.exists()
     if not args.no_pusht and not have_pusht:

@@ -10,7 +10,7 @@ import time
 from dataclasses import dataclass, field
 
 from .dataset import Frame, Recorder
-from .robot import Observation, Robot
+from .robot import Robot
 from .spec import REASON_NAMES, REASON_NONE, SPEED_MPS, STEP_M
 
 

@@ -27,6 +27,7 @@ class ModelConfig:
     action_embedding: int = 16
     head: int = 32
     imagenet_weights: str | None = None  # local .pth of torchvision's MobileNetV2 ImageNet weights
+    latent: int = 32  # the Kendall et al. baseline's VAE latent size
 
 
 class SmallCNN(nn.Module):
@@ -114,10 +115,6 @@ class DisengagementModel(nn.Module):
 
     def forward(self, images: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         return self.rollout(*self.initial_state(images), actions)
-
-    def kernels(self) -> list[torch.Tensor]:
-        """Weight matrices and convolution kernels (not biases): what the original L2 applies to."""
-        return [p for name, p in self.named_parameters() if p.dim() > 1]
 
 
 # --- checkpoints ---------------------------------------------------------------------------------

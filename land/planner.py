@@ -35,6 +35,27 @@ class PlannerConfig:
     seed: int = 0
 
 
+def add_arguments(parser) -> None:
+    """The planner's settings as command-line options, for every script that drives with LaND."""
+    cfg = PlannerConfig()
+    g = parser.add_argument_group("the LaND planner (land/planner.py)")
+    g.add_argument("--num-samples", type=int, default=cfg.num_samples, help="N, sampled action sequences")
+    g.add_argument("--sigma", type=float, default=cfg.sigma, help="noise scale, in half action ranges")
+    g.add_argument("--beta", type=float, default=cfg.beta, help="noise filter coefficient")
+    g.add_argument("--gamma", type=float, default=cfg.gamma, help="reward-weighting temperature")
+    g.add_argument("--alpha", type=float, default=cfg.alpha, help="weight of the goal-heading term of eq. 2")
+    g.add_argument("--goal", type=float, default=cfg.goal, help="goal heading change g (rad)")
+    g.add_argument("--code-cost", action="store_true",
+                   help="the original code's cost: 0.5^h weights, + 0.05 a^2, mean over the horizon")
+
+
+def config_of(args, seed: int = 0) -> "PlannerConfig":
+    if args.num_samples < 1:
+        raise ValueError("--num-samples must be positive")
+    return PlannerConfig(num_samples=args.num_samples, sigma=args.sigma, beta=args.beta, gamma=args.gamma,
+                         alpha=args.alpha, goal=args.goal, code_cost=args.code_cost, seed=seed)
+
+
 class FastRollout:
     """model.rollout for one image and many action sequences, without autograd, chunked."""
 

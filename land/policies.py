@@ -5,7 +5,7 @@ import numpy as np
 
 from .spec import TURN_LIMIT
 
-REFERENCE = ("straight", "random", "scripted")
+REFERENCE = ("straight", "random", "scripted")  # the reference points of every comparison
 
 
 class Straight:
@@ -25,19 +25,33 @@ class Random:
         return float(self.rng.uniform(-TURN_LIMIT, TURN_LIMIT))
 
 
-def make_policy(name: str, robot=None, checkpoint: str | None = None, seed: int = 0, **planner_kwargs):
-    """A policy by name. `scripted` reads the simulator's map, so it needs a SimRobot."""
+class Noisy:
+    """The scripted policy plus temporally correlated noise: a stand-in for an imperfect autonomy
+    stack under test, to bootstrap Alg. 1 with data from all along the sidewalk (sim only)."""
+
+    def __init__(self, scripted, std: float = 0.3, correlation: float = 0.8, seed: int = 0):
+        self.scripted, self.std, self.rho = scripted, std, correlation
+        self.rng, self.noise = np.random.default_rng(seed), 0.0
+
+    def __call__(self, obs) -> float:
+        self.noise = self.rho * self.noise + self.std * np.sqrt(1 - self.rho**2) * self.rng.standard_normal()
+        return float(np.clip(self.scripted(obs) + self.noise, -TURN_LIMIT, TURN_LIMIT))
+
+
+def make_policy(name: str, robot=None, checkpoint: str | None = None, seed: int = 0, planner=None):
+    """A policy by name. `scripted` reads the simulator's map, so it needs a SimRobot; `land` plans
+    with the given PlannerConfig (default: the paper's settings)."""
     if name == "straight":
         return Straight()
     if name == "random":
         return Random(seed)
-    if name == "scripted":
+    if name in ("scripted", "noisy"):
         env = getattr(robot, "env", None)
         if env is None:
-            raise ValueError("the scripted policy reads the simulator's ground-truth map: use it with --sim")
+            raise ValueError(f"the {name} policy reads the simulator's ground-truth map: use it with --sim")
         from sim2d import ScriptedPolicy
 
-        return ScriptedPolicy(env)
+        return ScriptedPolicy(env) if name == "scripted" else Noisy(ScriptedPolicy(env), seed=seed)
     if name == "land":
         from .model import load
         from .planner import Planner, PlannerConfig
@@ -45,5 +59,11 @@ def make_policy(name: str, robot=None, checkpoint: str | None = None, seed: int 
         if checkpoint is None:
             raise ValueError("--policy land needs --checkpoint (a model trained by train.py)")
         model, _ = load(checkpoint, "land")
-        return Planner(model, PlannerConfig(seed=seed, **planner_kwargs))
+        return Planner(model, planner or PlannerConfig(seed=seed))
+    if name in ("bc", "kendall"):
+        from . import baselines
+
+        if checkpoint is None:
+            raise ValueError(f"--policy {name} needs --checkpoint (trained by train.py --method {name})")
+        return baselines.POLICIES[name](baselines.load(checkpoint, name)[0])
     raise ValueError(f"unknown policy '{name}'")

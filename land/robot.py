@@ -74,7 +74,11 @@ class SimRobot:
         return self.env.render()
 
     def project_to_camera(self, points: np.ndarray) -> np.ndarray:
-        return self.env.camera.project(points)
+        """Camera pixels of robot-frame ground points; those not in front of the camera are left out."""
+        from sim2d.render import CAMERA_FORWARD
+
+        points = np.asarray(points)
+        return self.env.camera.project(points[points[:, 0] > CAMERA_FORWARD + 0.05])
 
     def project_to_top_down(self, points: np.ndarray, pose) -> np.ndarray:
         from sim2d.render import world_to_top_down

@@ -10,6 +10,15 @@ import numpy as np
 from .spec import REASON_NAMES
 
 
+def add_arguments(parser) -> None:
+    parser.add_argument("--rerun", action="store_true", help="live view in the rerun viewer")
+    parser.add_argument("--rrd", help="save the live view to this .rrd file instead (no display needed)")
+
+
+def from_args(args, app: str, robot) -> "Viewer | None":
+    return Viewer(app, robot, rrd=args.rrd, spawn=args.rerun) if args.rerun or args.rrd else None
+
+
 class Viewer:
     def __init__(self, app: str, robot=None, rrd: str | None = None, spawn: bool = False, every: int = 1):
         import rerun as rr
@@ -46,11 +55,11 @@ class Viewer:
         colour = np.stack([255 * prob, 255 * (1 - prob), np.zeros_like(prob)], 1).astype(np.uint8)
         project = getattr(self.robot, "project_to_camera", None)
         if project is not None:
-            px = np.stack([project(p) for p in paths])
+            px = [project(p) for p in paths]
             rr.log("camera/candidates", rr.LineStrips2D(px[1:], colors=colour[1:], radii=0.4))
             rr.log("camera/executed", rr.LineStrips2D(px[:1], colors=[[60, 140, 255]], radii=1.2))
         project = getattr(self.robot, "project_to_top_down", None)
         if project is not None:
-            px = np.stack([project(p, obs.pose) for p in paths])
+            px = [project(p, obs.pose) for p in paths]
             rr.log("top_down/candidates", rr.LineStrips2D(px[1:], colors=colour[1:], radii=0.6))
             rr.log("top_down/executed", rr.LineStrips2D(px[:1], colors=[[60, 140, 255]], radii=1.5))

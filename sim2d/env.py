@@ -22,14 +22,21 @@ import numpy as np
 import pymunk
 
 from land.spec import (
-    IMAGE_HEIGHT, IMAGE_WIDTH, REASON_COLLISION, REASON_DRIVEWAY, REASON_LAWN, REASON_NONE, REASON_STREET,
-    STEP_M, TURN_LIMIT,
+    IMAGE_HEIGHT,
+    IMAGE_WIDTH,
+    REASON_COLLISION,
+    REASON_DRIVEWAY,
+    REASON_LAWN,
+    REASON_NONE,
+    REASON_STREET,
+    STEP_M,
+    TURN_LIMIT,
 )
 
 from . import render
 from . import scene as S
 
-SUBSTEPS = 4  # collision and ground checks every 12.5 cm (the curb alone is 15 cm wide)
+SUBSTEPS = 2  # checks every 25 cm: less than the robot's length, so no obstacle slips between them
 _REASON_OF_MATERIAL = {
     S.SIDEWALK: REASON_NONE,
     S.LAWN: REASON_LAWN,
@@ -144,6 +151,29 @@ class SidewalkEnv(gym.Env):
             self.reset(seed=self.scene.seed + 1)  # the next sidewalk, chained
             truncated = True
         return self._image(), -float(reason != REASON_NONE), False, truncated, info
+
+    def outcomes(self, actions: np.ndarray) -> np.ndarray:
+        """Ground truth for diagnostics: for heading-change sequences (K, H) driven from the current
+        pose, whether the monitor would have disengaged by each step (K, H). The robot is put back."""
+        pose, body = self.pose, self.body
+        out = np.zeros(actions.shape, bool)
+        dt = 1.0 / SUBSTEPS
+        for k, seq in enumerate(actions):
+            self.place(pose[:2], pose[2])
+            for h, turn in enumerate(seq):
+                self.ground.window(body.position, body.angle)
+                body.angular_velocity = float(turn)
+                for _ in range(SUBSTEPS):
+                    yaw_mid = body.angle + 0.5 * turn * dt
+                    body.velocity = (STEP_M * math.cos(yaw_mid), STEP_M * math.sin(yaw_mid))
+                    self.space.step(dt)
+                    if self._check(load_ground=False) != REASON_NONE:
+                        out[k, h:] = True
+                        break
+                if out[k, h]:
+                    break
+        self.place(pose[:2], pose[2])
+        return out
 
     def _human_reset(self) -> None:
         """Put the robot back on the sidewalk near the failure, clear of obstacles, and re-engage."""

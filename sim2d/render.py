@@ -154,7 +154,14 @@ class GroundMap:
         at = np.concatenate([np.arange(a - a % spacing, b, spacing) for a, b in runs] + [np.zeros(0, int)])
         ends = sc.xy[at, None] + np.array([-sc.width / 2, sc.width / 2])[None, :, None] * normals[at, None]
         cv2.polylines(joints, list(self._px(ends, origin)), False, 1, 1, cv2.LINE_8, 4)
-        level[(joints > 0) & (material == S.SIDEWALK)] = 1
+        seams = []  # the sidewalk's edges where a driveway meets it
+        for k in self._overlapping("driveways", box_lo, box_hi):
+            i0, i1, _ = sc.driveways[k]
+            for n in (-sc.width / 2, sc.width / 2):
+                seams.append(self._px(sc.xy[i0:i1 + 1] + n * normals[i0:i1 + 1], origin))
+        if seams:
+            cv2.polylines(joints, seams, False, 1, 1, cv2.LINE_8, 4)
+        level[(joints > 0) & (material >= S.SIDEWALK) & (material <= S.APRON)] = 1  # sidewalk, driveway, apron
         shade = np.zeros_like(material)
         shadows = [self._px(sc.shadows[k], origin) for k in self._overlapping("shadows", box_lo, box_hi)]
         if shadows:
@@ -287,9 +294,9 @@ class Camera:
         d = self.distances
         flat = (((cy + d * sin_a).astype(np.int32) & WRAP) << SHIFT) | ((cx + d * cos_a).astype(np.int32) & WRAP)
         n = len(self.ground_dist)
-        img[self.first_ground_row:] = colour.ravel()[flat[:n]]
+        img[self.first_ground_row:] = np.take(colour.ravel(), flat[:n])  # np.take: twice as fast as [] here
         # Obstacles: the first one along each column's ray, drawn between its bottom and top.
-        ids = obstacle.ravel()[flat[n:]]
+        ids = np.take(obstacle.ravel(), flat[n:])
         hit = ids > 0
         first = hit.argmax(axis=0)
         k = ids[first, self.columns]  # 0 where the column sees no obstacle: an empty row range

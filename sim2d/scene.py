@@ -6,8 +6,8 @@ its left lawns, hedges, trees and houses with driveways that cross the sidewalk 
 Obstacles stand on or over the sidewalk, always leaving a gap the robot fits through.
 
 Everything is in metres, world frame, x forward at the start, y to the left. Seeds at or above
-TEST_SEED_BASE are the never-before-seen test sidewalks: they draw colours and obstacle layouts from
-held-out ranges (see `_style`).
+TEST_SEED_BASE are the never-before-seen test sidewalks: new layouts, with colours drawn from
+held-out bands of the colour ramps (see `_style`).
 """
 
 from dataclasses import dataclass, field
@@ -142,26 +142,43 @@ class Scene:
         return np.gradient(np.unwrap(self.heading)) / PATH_DS
 
 
+# Colour ramps of the scene materials; a scene draws a position u in [0, 1) on each ramp. Test
+# scenes draw u from the held-out bands, training scenes from the rest: never-before-seen colours
+# and combinations, from the same neighbourhood rather than another city.
+RAMPS = {
+    "sidewalk": [[135, 135, 130], [165, 165, 158], [195, 190, 180], [178, 150, 140], [160, 150, 120]],
+    "grass": [[50, 110, 45], [70, 135, 60], [95, 150, 70], [120, 140, 60]],
+    "asphalt": [[45, 45, 48], [62, 62, 64], [80, 80, 84], [70, 74, 92]],
+    "sky": [[90, 140, 210], [110, 160, 225], [150, 150, 170], [180, 190, 205]],
+}
+HELD_OUT_BANDS = ((0.2, 0.3), (0.6, 0.7))
+
+
+def _ramp(rng: np.random.Generator, name: str, held_out: bool, jitter: float) -> np.ndarray:
+    while True:
+        u = rng.uniform(0, 1)
+        if any(a <= u < b for a, b in HELD_OUT_BANDS) == held_out:
+            break
+    stops = np.asarray(RAMPS[name], float)
+    x = u * (len(stops) - 1)
+    k = min(int(x), len(stops) - 2)
+    colour = stops[k] + (x - k) * (stops[k + 1] - stops[k])
+    return np.clip(colour + rng.uniform(-jitter, jitter, 3), 0, 255)
+
+
 def _style(rng: np.random.Generator, held_out: bool) -> Style:
-    """Scene colours. Test scenes draw hues and layouts from ranges the training scenes never use."""
+    """Scene colours, lighting and densities. Test scenes take their colours from held-out bands."""
 
     def rgb(base, jitter):
         return np.clip(np.asarray(base, float) + rng.uniform(-jitter, jitter, 3), 0, 255)
 
-    if held_out:  # warmer pavers, yellower grass, bluer asphalt, denser obstacles
-        sidewalk = rgb([178, 150, 140], 18)
-        grass = rgb([120, 140, 60], 20)
-        asphalt = rgb([70, 74, 92], 10)
-        sky_top = rgb([150, 150, 170], 20)
-        obstacle_every, hedge_fraction = (9.0, 24.0), rng.uniform(0.15, 0.4)
-    else:
-        sidewalk = rgb([165, 165, 158], 22)
-        grass = rgb([70, 135, 60], 22)
-        asphalt = rgb([62, 62, 64], 10)
-        sky_top = rgb([110, 160, 225], 25)
-        obstacle_every, hedge_fraction = (10.0, 28.0), rng.uniform(0.1, 0.4)
-    # Driveways look like the sidewalk: the same concrete, a little shifted, no joints.
-    driveway = np.clip(sidewalk + rng.uniform(-14, 14, 3) + rng.uniform(-10, 6), 0, 255)
+    sidewalk = _ramp(rng, "sidewalk", held_out, 8)
+    grass = _ramp(rng, "grass", held_out, 8)
+    asphalt = _ramp(rng, "asphalt", held_out, 4)
+    sky_top = _ramp(rng, "sky", held_out, 10)
+    # Driveways look like the sidewalk: the same concrete, a little lighter or darker, no joints
+    # across them, a seam along the sidewalk's edges and a few oil stains (render.py).
+    driveway = np.clip(sidewalk + rng.uniform(-8, 8, 3) + rng.choice([-1, 1]) * rng.uniform(8, 20), 0, 255)
     return Style(
         sidewalk=sidewalk,
         driveway=driveway,
@@ -177,9 +194,9 @@ def _style(rng: np.random.Generator, held_out: bool) -> Style:
         shadow_density=rng.uniform(0.0, 1.5),
         sun_azimuth=rng.uniform(-np.pi, np.pi),
         glare=float(rng.random() < 0.35) * rng.uniform(0.4, 1.0),
-        obstacle_every=obstacle_every,
-        driveway_every=(8.5, 13.0) if held_out else (8.5, 14.0),
-        hedge_fraction=hedge_fraction,
+        obstacle_every=(8.0, 24.0),
+        driveway_every=(8.5, 14.0),
+        hedge_fraction=rng.uniform(0.1, 0.4),
     )
 
 
@@ -364,18 +381,25 @@ def _sidewalk_obstacles(scene: Scene, rng: np.random.Generator, spans, curv) -> 
         scene.obstacles.append(ob)
 
 
+def _blob(rng: np.random.Generator, centre, rx: float, ry: float) -> np.ndarray:
+    t = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    wobble = 1 + 0.25 * rng.standard_normal(16)
+    a = rng.uniform(0, np.pi)
+    pts = np.stack([rx * wobble * np.cos(t), ry * wobble * np.sin(t)], 1)
+    return np.asarray(centre) + pts @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
+
+
 def _shadows(scene: Scene, rng: np.random.Generator) -> None:
-    """Soft blobs of shade from trees and houses across the sidewalk."""
+    """Soft blobs of shade from trees and houses across the sidewalk, and oil stains on driveways."""
+    for i0, i1, far in scene.driveways:
+        for _ in range(rng.integers(0, 3)):
+            i = int(rng.integers(i0, i1 + 1))
+            n = rng.uniform(scene.width / 2 + 0.8, far - 0.5)
+            scene.shadows.append(_blob(rng, scene.xy[i] + n * scene.normal(i), *rng.uniform(0.2, 0.6, 2)))
     for _ in range(int(scene.length / 10 * scene.style.shadow_density)):
         i = int(rng.integers(len(scene.xy)))
-        c = scene.xy[i] + rng.uniform(-3, 3) * scene.normal(i)
-        rx, ry = rng.uniform(0.8, 3.0), rng.uniform(0.6, 2.0)
-        t = np.linspace(0, 2 * np.pi, 16, endpoint=False)
-        wobble = 1 + 0.25 * rng.standard_normal(16)
-        a = rng.uniform(0, np.pi)
-        pts = np.stack([rx * wobble * np.cos(t), ry * wobble * np.sin(t)], 1)
-        rot = np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
-        scene.shadows.append(c + pts @ rot)
+        centre = scene.xy[i] + rng.uniform(-3, 3) * scene.normal(i)
+        scene.shadows.append(_blob(rng, centre, rng.uniform(0.8, 3.0), rng.uniform(0.6, 2.0)))
 
 
 def generate(seed: int, length: float = 500.0) -> Scene:

@@ -120,14 +120,18 @@ def test_push_without_network_fails_clearly_after_the_dataset_is_complete(tmp_pa
     assert _lerobot(root).meta.total_frames == 100
 
 
-def test_a_long_stretch_is_committed_early_and_stitched_back(tmp_path):
+@pytest.mark.parametrize("scene_seed, metres", [
+    (0, 12.5),  # the sim: 25 frames of one 0.5 m step each
+    (-1, 12.0),  # the robot: the odometry path from the first frame to the disengagement frame
+])
+def test_a_long_stretch_is_committed_early_and_stitched_back(tmp_path, scene_seed, metres):
     image = np.zeros((96, 192, 3), np.uint8)
     with Recorder(tmp_path / "split", max_buffer=10) as rec:
         for k in range(25):
-            rec.add(Frame(image, 0.1, k == 24, 2 if k == 24 else 0, (k * 0.5, 0.0, 0.0)))
+            rec.add(Frame(image, 0.1, k == 24, 2 if k == 24 else 0, (k * 0.5, 0.0, 0.0), scene_seed))
     frames = load([tmp_path / "split"])
     assert len(np.unique(frames.episode)) == 3  # split at 10 and 20 frames
-    assert stretches(frames) == [(12.5, True, 2)]  # one stretch of 25 frames ending in a disengagement
+    assert stretches(frames) == [(metres, True, 2)]  # one stretch ending in a disengagement
 
 
 def _collector(out, *extra):

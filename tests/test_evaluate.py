@@ -49,7 +49,7 @@ def test_a_short_closed_loop_run_works(small_checkpoint, tmp_path, capsys):
     assert evaluate.main(["--sim", "--policy", "straight", f"land={small_checkpoint}", "--km", "0.05",
                           "--num-samples", "256", "--out", str(out)]) == 0
     results = json.loads((out / "results.json").read_text())
-    assert [r["policy"] for r in results] == ["straight", "land"]
+    assert [r["policy"].split()[0] for r in results] == ["straight", "land"]
     assert all(r["distance_m"] == pytest.approx(50.0) for r in results)
     assert plan.main(["--sim", "--checkpoint", str(small_checkpoint), "--km", "0.03", "--num-samples", "256",
                       "--out", str(tmp_path / "planned"), "--rrd", str(tmp_path / "plan.rrd")]) == 0

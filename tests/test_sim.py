@@ -3,9 +3,17 @@
 import numpy as np
 import pytest
 
-from land.spec import (IMAGE_HEIGHT, IMAGE_WIDTH, REASON_COLLISION, REASON_DRIVEWAY, REASON_LAWN, REASON_NONE,
-                       REASON_STREET)
-from sim2d import SidewalkEnv, generate, scene as S
+from land.spec import (
+    IMAGE_HEIGHT,
+    IMAGE_WIDTH,
+    REASON_COLLISION,
+    REASON_DRIVEWAY,
+    REASON_LAWN,
+    REASON_NONE,
+    REASON_STREET,
+)
+from sim2d import SidewalkEnv, generate
+from sim2d import scene as S
 
 
 def test_scene_is_deterministic_per_seed():

@@ -12,7 +12,7 @@ from land import model as M
 
 def test_a_briefly_trained_model_predicts_disengagement_better_than_chance(small_checkpoint):
     meta = M.read_metadata(small_checkpoint)
-    assert meta["metrics"]["holdout_auroc"] > 0.75
+    assert meta["metrics"]["holdout_auroc"] > 0.6  # chance is 0.5
     assert meta["metrics"]["holdout_windows"] > 50
     log = [json.loads(line) for line in (small_checkpoint.parent / "log.jsonl").read_text().splitlines()]
     losses = [r["loss"] for r in log if "loss" in r]

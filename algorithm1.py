@@ -1,0 +1,101 @@
+"""Algorithm 1 of the paper in the simulator: collect with a bootstrap policy, train, collect with
+LaND, retrain on everything, evaluate on never-before-seen sidewalks.
+
+    python algorithm1.py --quick     # a few minutes on a laptop CPU (the README's main command)
+    python algorithm1.py             # the paper's data scale, 17.4 km in all
+
+Each stage is one of the project's scripts, run in-process; the equivalent command line is printed
+before it runs, so this file is also the documented sequence of commands. A stage whose output
+already exists is skipped (delete it, or pass --fresh, to redo it).
+"""
+
+import argparse
+import shlex
+import shutil
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import collect
+import evaluate
+import train
+
+TRAIN_SEEDS = {"random": 1_000, "straight": 20_000, "land": 40_000}  # scene seeds, all < 100000 (test)
+
+
+@dataclass
+class Scale:
+    random_km: float  # bootstrap data: a uniformly random policy ...
+    straight_km: float  # ... and the straight-ahead one
+    land_km: float  # Alg. 1's second round: LaND collects with the first model
+    steps: int  # training steps of the first model
+    retrain_steps: int  # steps of the retrained model (continuing from the first) on all the data
+    batch_size: int
+    eval_km: float  # engaged km per policy on the test sidewalks (Table I: 2.3)
+    num_samples: int  # planner samples N
+
+
+PAPER = Scale(random_km=6.0, straight_km=3.0, land_km=8.4, steps=6000, retrain_steps=3000, batch_size=64,
+              eval_km=2.3, num_samples=8192)  # 17.4 km of data, as the paper's dataset
+QUICK = Scale(random_km=0.6, straight_km=0.3, land_km=0.3, steps=600, retrain_steps=300, batch_size=32,
+              eval_km=0.3, num_samples=1024)
+
+
+def step(name: str, main, argv: list[str], output: Path, fresh: bool) -> None:
+    """Run one stage (script.main(argv)) unless its output is already there."""
+    print(f"\n$ python {name}.py {shlex.join(argv)}", flush=True)
+    if output.exists() and not fresh:
+        print(f"  (skipped: {output} exists)")
+        return
+    if output.exists():
+        shutil.rmtree(output) if output.is_dir() else output.unlink()
+    start = time.monotonic()
+    status = main(argv)
+    if status:
+        raise SystemExit(f"{name}.py failed with exit status {status}")
+    print(f"  ({time.monotonic() - start:.0f} s)")
+
+
+def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool) -> None:
+    s = scale
+    bootstrap = []
+    for policy, km in [("random", s.random_km), ("straight", s.straight_km)]:
+        out = data / f"round0_{policy}"
+        step("collect", collect.main, ["--sim", "--policy", policy, "--km", str(km), "--seed",
+                                        str(TRAIN_SEEDS[policy]), "--out", str(out)], out, fresh)
+        bootstrap.append(str(out))
+    first = runs / "land_round0"
+    step("train", train.main, ["--data", *bootstrap, "--steps", str(s.steps), "--batch-size", str(s.batch_size),
+                               "--eval-every", str(max(s.steps // 6, 1)), "--out", str(first)],
+         first / "model.safetensors", fresh)
+    land_data = data / "round1_land"
+    step("collect", collect.main, ["--sim", "--policy", "land", "--checkpoint", str(first / "model.safetensors"),
+                                   "--km", str(s.land_km), "--seed", str(TRAIN_SEEDS["land"]),
+                                   "--num-samples", str(s.num_samples), "--out", str(land_data)], land_data, fresh)
+    final = runs / "land_round1"
+    step("train", train.main, ["--data", *bootstrap, str(land_data), "--init", str(first / "model.safetensors"),
+                               "--steps", str(s.retrain_steps), "--batch-size", str(s.batch_size),
+                               "--eval-every", str(max(s.retrain_steps // 3, 1)), "--out", str(final)],
+         final / "model.safetensors", fresh)
+    step("evaluate", evaluate.main, ["--sim", "--policy", "straight", "random", "scripted",
+                                     f"land={first / 'model.safetensors'}", f"land={final / 'model.safetensors'}",
+                                     "--km", str(s.eval_km), "--num-samples", str(s.num_samples),
+                                     "--out", str(results)], results / "results.json", fresh)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--quick", action="store_true", help="the CI-sized variant: minutes on a CPU")
+    p.add_argument("--fresh", action="store_true", help="redo every stage, even where its output exists")
+    p.add_argument("--name", help="where to write: data/NAME, runs/NAME, results/NAME (default alg1[_quick])")
+    args = p.parse_args(argv)
+    name = args.name or ("alg1_quick" if args.quick else "alg1")
+    start = time.monotonic()
+    run(QUICK if args.quick else PAPER, Path("data") / name, Path("runs") / name, Path("results") / name, args.fresh)
+    print(f"\nAlgorithm 1 done in {(time.monotonic() - start) / 60:.1f} min: results/{name}/table.md, fig7.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,78 @@
+"""One LaND planning step (land/planner.py) at N = 8192, H = 4, image encoding included.
+
+Targets checked (printed, never asserted), with the CPU encoder (small_cnn):
+  (a) the median planning step takes at most 20 ms (50 Hz);
+  (b) the LSTM rollout achieves at least half the machine's float32 matmul GFLOP/s, measured in the
+      same run (a 2048 x 2048 x 2048 matmul).
+
+The rollout's FLOPs are counted the conventional way for an LSTM over N sequences of length H,
+2 * N * H * (input + hidden) * 4 * hidden multiply-adds for the gates (the planner's shortcut of
+computing the shared first recurrent product once is not credited as extra work), plus the action
+embedding and the output head, divided by the measured time of that part of the step.
+
+    python benchmarks/plan_speed.py [--encoder small_cnn|mobilenet_v2] [--samples 8192]
+"""
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from benchmarks._machine import describe  # noqa: E402
+from land.model import DisengagementModel, ModelConfig  # noqa: E402
+from land.planner import Planner, PlannerConfig  # noqa: E402
+from land.robot import Observation  # noqa: E402
+
+
+def median_ms(fn, repeats: int, warmup: int = 5) -> float:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return 1e3 * statistics.median(times)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--encoder", default="small_cnn", help="small_cnn (the CPU default) or mobilenet_v2")
+    p.add_argument("--samples", type=int, default=8192, help="N")
+    p.add_argument("--repeats", type=int, default=50, help="timed planning steps")
+    args = p.parse_args()
+    print(describe("torch", "numpy"), f"; torch threads {torch.get_num_threads()}")
+    torch.manual_seed(0)
+    model = DisengagementModel(ModelConfig(encoder=args.encoder)).eval()
+    planner = Planner(model, PlannerConfig(num_samples=args.samples))
+    rng = np.random.default_rng(0)
+    obs = Observation(rng.integers(0, 255, (96, 192, 3), dtype=np.uint8), True, False, 0, np.zeros(3), 0.0)
+
+    step_ms = median_ms(lambda: planner(obs), args.repeats)
+    with torch.inference_mode():
+        h0, c0 = model.initial_state(torch.from_numpy(obs.image)[None])
+        actions = planner.sample(planner.mean, planner.noise())
+        rollout_ms = median_ms(lambda: planner.rollout(h0, c0, actions, planner.config.chunk), args.repeats)
+        encode_ms = median_ms(lambda: model.initial_state(torch.from_numpy(obs.image)[None]), args.repeats)
+    n, h, hid, emb = args.samples, model.config.horizon, model.config.lstm, model.config.action_embedding
+    flops = 2 * n * h * ((emb + hid) * 4 * hid + (1 * emb + emb * emb) + (hid * model.config.head + model.config.head))
+    a, b = torch.randn(2048, 2048), torch.randn(2048, 2048)
+    matmul_ms = median_ms(lambda: a @ b, 20)
+    matmul_gflops = 2 * 2048**3 / (matmul_ms / 1e3) / 1e9
+    rollout_gflops = flops / (rollout_ms / 1e3) / 1e9
+
+    print(f"planning step (N = {n}, H = {h}, {args.encoder}, image encoding included): median {step_ms:.1f} ms "
+          f"= {1e3 / step_ms:.0f} Hz -- target <= 20 ms: {'MET' if step_ms <= 20 else 'NOT MET'}")
+    print(f"  of which: image encoding {encode_ms:.2f} ms, rollout {rollout_ms:.1f} ms")
+    print(f"LSTM rollout: {flops / 1e9:.2f} GFLOP in {rollout_ms:.1f} ms = {rollout_gflops:.0f} GFLOP/s; "
+          f"float32 matmul 2048^3: {matmul_gflops:.0f} GFLOP/s; ratio {rollout_gflops / matmul_gflops:.2f} -- "
+          f"target >= 0.5: {'MET' if rollout_gflops >= matmul_gflops / 2 else 'NOT MET'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,206 @@
+"""Section IV of the paper in the simulator: Table I, Fig. 7 and Table II, with both baselines.
+
+    python reproduce.py            # the paper's scale: 17.4 km of data, 3 training seeds (< 2 h on 2 CPU cores)
+    python reproduce.py --quick    # the same, small (< 10 min)
+
+1. Data, shared by every method (about 17.4 km, as the paper's): a uniformly random policy
+   bootstraps; LaND, behavioural cloning and Kendall et al. trained on it then collect more, as in
+   the paper, where "we used both LaND and the imitation learning and reinforcement learning
+   comparison methods to gather data".
+2. Each method is trained on all of it, once per training seed.
+3. Table I and Fig. 7: each on 2.3 km of never-before-seen sidewalks (test scenes).
+4. Table II: LaND drives 1.3 km of new sidewalk while its data is recorded, is finetuned on that
+   data, and drives the same 1.3 km again.
+
+Writes results/NAME/: results.json, table1.md, table2.md, fig7.png, and the times. Every stage is
+one of the project's scripts, run in-process (its command line is printed); a stage whose output
+exists is skipped, so an interrupted run resumes.
+"""
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+import collect
+import evaluate
+import train
+from algorithm1 import step
+
+PAPER_TABLE1 = {"bc": 13.4, "kendall": 2.0, "land": 87.5}  # m, real robot, 2.3 km
+PAPER_TABLE2 = (101.2, 218.3)  # m, LaND before and after finetuning, 1.3 km
+TABLE2_SEED = 200_000  # "new sidewalk": test scenes not used by Table I
+NAMES = {"land": "LaND (ours)", "bc": "Behavioural cloning", "kendall": "Kendall et al."}
+
+
+@dataclass
+class Scale:
+    random_km: float  # the bootstrap data
+    collect_km: dict  # then each method collects this much with a model trained on the bootstrap
+    steps: dict  # training steps per method (kendall: the VAE's)
+    rl_steps: int  # kendall's offline DDPG steps
+    finetune_steps: int  # Table II
+    batch_size: int
+    seeds: int
+    table1_km: float
+    table2_km: float
+    num_samples: int  # planner samples N
+
+
+PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7},
+              steps={"land": 8000, "bc": 3000, "kendall": 3000}, rl_steps=20000, finetune_steps=1000,
+              batch_size=64, seeds=3, table1_km=2.3, table2_km=1.3, num_samples=8192)
+QUICK = Scale(random_km=1.0, collect_km={"land": 0.3, "bc": 0.2, "kendall": 0.2},
+              steps={"land": 800, "bc": 300, "kendall": 300}, rl_steps=2000, finetune_steps=150,
+              batch_size=32, seeds=3, table1_km=0.3, table2_km=0.2, num_samples=1024)
+TINY = Scale(random_km=0.3, collect_km={"land": 0.05, "bc": 0.05, "kendall": 0.05},
+             steps={"land": 60, "bc": 30, "kendall": 30}, rl_steps=100, finetune_steps=20,
+             batch_size=16, seeds=2, table1_km=0.05, table2_km=0.05, num_samples=128)
+SCALES = {"paper": PAPER, "quick": QUICK, "tiny": TINY}
+
+
+def train_argv(method: str, data: list[str], out: Path, s: Scale, seed: int, init: Path | None = None,
+               steps: int | None = None) -> list[str]:
+    steps = steps or s.steps[method]
+    argv = ["--method", method, "--data", *data, "--steps", str(steps), "--batch-size", str(s.batch_size),
+            "--eval-every", str(max(steps // 4, 1)), "--seed", str(seed), "--out", str(out)]
+    if method == "kendall":
+        argv += ["--rl-steps", str(s.rl_steps)]
+    if init is not None:
+        argv += ["--init", str(init)]
+    return argv
+
+
+def evaluate_argv(policies: list[str], km: float, seed: int, out: Path, s: Scale) -> list[str]:
+    return ["--sim", "--policy", *policies, "--km", str(km), "--seed", str(seed), "--num-samples",
+            str(s.num_samples), "--out", str(out)]
+
+
+def collect_data(s: Scale, data: Path, runs: Path, fresh: bool) -> list[str]:
+    """Step 1: the shared dataset."""
+    bootstrap = data / "random"
+    step("collect", collect.main, ["--sim", "--policy", "random", "--km", str(s.random_km), "--seed", "1000",
+                                   "--out", str(bootstrap)], bootstrap, fresh)
+    datasets = [str(bootstrap)]
+    for k, (method, km) in enumerate(s.collect_km.items()):
+        model = runs / f"bootstrap_{method}"
+        step("train", train.main, train_argv(method, [str(bootstrap)], model, s, seed=0),
+             model / "model.safetensors", fresh)
+        out = data / f"by_{method}"
+        step("collect", collect.main, ["--sim", "--policy", method, "--checkpoint", str(model / "model.safetensors"),
+                                       "--km", str(km), "--seed", str(30_000 + 10_000 * k), "--num-samples",
+                                       str(s.num_samples), "--out", str(out)], out, fresh)
+        datasets.append(str(out))
+    return datasets
+
+
+def mean_std(values: list[float]) -> tuple[float, float]:
+    v = np.array([x if x is not None else np.nan for x in values], float)
+    return float(np.nanmean(v)), float(np.nanstd(v))
+
+
+def table1(results: dict, s: Scale) -> str:
+    rows = ["| Method | Avg. distance until disengagement (m), mean +- std over seeds | per seed | > 50 m | "
+            "Paper (real robot) |", "|---|---:|---|---:|---:|"]
+    for method in ("bc", "kendall", "land"):
+        runs = results["table1"][method]
+        mean, std = mean_std([r["average_m"] for r in runs])
+        over = np.mean([r["fraction_over_50m"] for r in runs])
+        per_seed = ", ".join(evaluate.average(r) for r in runs)
+        rows.append(f"| {NAMES[method]} | {mean:.1f} +- {std:.1f} | {per_seed} | {100 * over:.0f}% | "
+                    f"{PAPER_TABLE1[method]} |")
+    land = mean_std([r["average_m"] for r in results["table1"]["land"]])[0]
+    best_other = max(mean_std([r["average_m"] for r in results["table1"][m]])[0] for m in ("bc", "kendall"))
+    rows.append(f"\nLaND / next best: {land / best_other:.1f}x (paper: 6.5x), on {s.table1_km:g} km of test "
+                f"sidewalks per method and seed, {s.seeds} training seeds.")
+    return "\n".join(rows) + "\n"
+
+
+def table2(results: dict, s: Scale) -> str:
+    before = mean_std([r["before"]["average_m"] for r in results["table2"]])
+    after = mean_std([r["after"]["average_m"] for r in results["table2"]])
+    ratios = [r["after"]["average_m"] / r["before"]["average_m"] for r in results["table2"]
+              if r["after"]["average_m"] and r["before"]["average_m"]]
+    return ("| Method | Avg. distance until disengagement (m), mean +- std over seeds | Paper (real robot) |\n"
+            "|---|---:|---:|\n"
+            f"| LaND | {before[0]:.1f} +- {before[1]:.1f} | {PAPER_TABLE2[0]} |\n"
+            f"| LaND with finetuning | {after[0]:.1f} +- {after[1]:.1f} | {PAPER_TABLE2[1]} |\n\n"
+            f"After / before: {np.mean(ratios):.2f}x mean over seeds (paper: 2.2x), {s.table2_km:g} km of new "
+            f"sidewalk, {s.seeds} training seeds.\n")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    scale = p.add_mutually_exclusive_group()
+    scale.add_argument("--quick", action="store_true", help="small scale, under 10 minutes")
+    scale.add_argument("--tiny", action="store_true", help="the tests' scale: every artefact, in about a minute")
+    p.add_argument("--fresh", action="store_true", help="redo every stage, even where its output exists")
+    p.add_argument("--name", help="output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
+    p.add_argument("--root", default=".", help="directory under which data/, runs/, results/ are written")
+    args = p.parse_args(argv)
+    which = "tiny" if args.tiny else "quick" if args.quick else "paper"
+    s = SCALES[which]
+    name = args.name or {"paper": "repro", "quick": "repro_quick", "tiny": "repro_tiny"}[which]
+    root = Path(args.root)
+    data, runs, out = root / "data" / name, root / "runs" / name, root / "results" / name
+    start, times = time.monotonic(), {}
+
+    datasets = collect_data(s, data, runs, args.fresh)
+    times["data_min"] = (time.monotonic() - start) / 60
+    results = {"scale": which, "settings": asdict(s), "datasets": datasets, "table1": {}, "table2": []}
+    for seed in range(s.seeds):
+        for method in ("land", "bc", "kendall"):
+            model = runs / f"{method}_seed{seed}"
+            step("train", train.main, train_argv(method, datasets, model, s, seed), model / "model.safetensors",
+                 args.fresh)
+    times["training_min"] = (time.monotonic() - start) / 60 - times["data_min"]
+
+    t = time.monotonic()
+    for seed in range(s.seeds):  # Table I, Fig. 7
+        policies = [f"{m}={runs / f'{m}_seed{seed}' / 'model.safetensors'}" for m in ("land", "bc", "kendall")]
+        where = out / f"table1_seed{seed}"
+        step("evaluate", evaluate.main, evaluate_argv(policies, s.table1_km, evaluate.TEST_SEED_BASE, where, s),
+             where / "results.json", args.fresh)
+        for method, r in zip(("land", "bc", "kendall"), json.loads((where / "results.json").read_text())):
+            results["table1"].setdefault(method, []).append(r)
+    times["table1_min"] = (time.monotonic() - t) / 60
+
+    t = time.monotonic()
+    for seed in range(s.seeds):  # Table II
+        land = runs / f"land_seed{seed}" / "model.safetensors"
+        recorded = data / f"table2_seed{seed}"
+        step("collect", collect.main, ["--sim", "--policy", "land", "--checkpoint", str(land), "--km",
+                                       str(s.table2_km), "--seed", str(TABLE2_SEED), "--num-samples",
+                                       str(s.num_samples), "--out", str(recorded)], recorded, args.fresh)
+        tuned = runs / f"land_seed{seed}_finetuned"
+        step("train", train.main, train_argv("land", [str(recorded)], tuned, s, seed, init=land,
+                                             steps=s.finetune_steps), tuned / "model.safetensors", args.fresh)
+        where = out / f"table2_seed{seed}"
+        step("evaluate", evaluate.main, evaluate_argv([f"land={tuned / 'model.safetensors'}"], s.table2_km,
+                                                      TABLE2_SEED, where, s), where / "results.json", args.fresh)
+        [before] = evaluate.from_datasets([str(recorded)])
+        [after] = json.loads((where / "results.json").read_text())
+        results["table2"].append({"before": before, "after": after})
+    times["table2_min"] = (time.monotonic() - t) / 60
+    times["total_min"] = (time.monotonic() - start) / 60
+
+    results["times"] = times
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "results.json").write_text(json.dumps(results, indent=1))
+    (out / "table1.md").write_text(table1(results, s))
+    (out / "table2.md").write_text(table2(results, s))
+    pooled = [evaluate.summarise(NAMES[m], [t for r in results["table1"][m] for t in r["trajectories_list"]])
+              for m in ("land", "bc", "kendall")]
+    evaluate.plot_fig7(pooled, out / "fig7.png", f"{s.table1_km:g} km of test sidewalks x {s.seeds} seeds")
+    print("\n" + table1(results, s) + "\n" + table2(results, s))
+    print("times (min): " + ", ".join(f"{k} {v:.1f}" for k, v in times.items()))
+    print(f"wrote {out}/results.json, table1.md, table2.md, fig7.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
