@@ -143,12 +143,13 @@ def build_model(cfg: TrainConfig, device):
 
 def loop(steps: int, batch_size: int, update, evaluate_fn, eval_every: int, desc: str, log: list) -> dict:
     """The optimisation loop every method shares: progress bar, log, periodic holdout evaluation."""
-    t0, metrics = time.perf_counter(), {}
+    t0, metrics, recent = time.perf_counter(), {}, []
     bar = tqdm(range(1, steps + 1), desc=desc, unit="step")
     for step in bar:
-        loss = update()
+        recent.append(update())
         if step % 50 == 0 or step == steps:
             rate = step * batch_size / (time.perf_counter() - t0)
+            loss, recent = float(np.mean(recent)), []  # the mean since the last entry: one batch is noisy
             log.append({"stage": desc, "step": step, "loss": loss, "samples_per_s": rate})
             shown = {k.replace("holdout_", "hold_"): f"{v:.3f}" for k, v in metrics.items() if isinstance(v, float)}
             bar.set_postfix(loss=f"{loss:.3f}", samples_s=f"{rate:.0f}", **shown, refresh=False)

@@ -78,7 +78,7 @@ def test_camera_shows_the_sidewalk_below_and_an_obstacle_ahead_where_it_is():
 def test_street_is_on_the_right_and_lawn_on_the_left_in_the_image():
     img, env = _image_of(S.straight(width=2.0))
     lawn, street = env.ground.material_rgb(S.LAWN), env.ground.material_rgb(S.STREET)
-    row = env.camera.horizon + 3
+    row = env.camera.first_ground_row + int(np.argmin(np.abs(env.camera.ground_dist - 4.0)))  # ground 4 m away
     left, right = img[row, 5:30].mean(0), img[row, -30:-5].mean(0)
     assert np.abs(left - lawn).sum() < np.abs(left - street).sum()
     assert np.abs(right - street).sum() < np.abs(right - lawn).sum()
