@@ -113,10 +113,14 @@ def table1(results: dict, s: Scale) -> str:
         per_seed = ", ".join(evaluate.average(r) for r in runs)
         rows.append(f"| {NAMES[method]} | {mean:.1f} +- {std:.1f} | {per_seed} | {100 * over:.0f}% | "
                     f"{PAPER_TABLE1[method]} |")
+    straight = results["straight"]
+    rows.append(f"| Straight ahead (no learning) | {evaluate.average(straight)} | | "
+                f"{100 * straight['fraction_over_50m']:.0f}% | |")
     land = mean_std([r["average_m"] for r in results["table1"]["land"]])[0]
     best_other = max(mean_std([r["average_m"] for r in results["table1"][m]])[0] for m in ("bc", "kendall"))
-    rows.append(f"\nLaND / next best: {land / best_other:.1f}x (paper: 6.5x), on {s.table1_km:g} km of test "
-                f"sidewalks per method and seed, {s.seeds} training seeds.")
+    rows.append(f"\nLaND / next best: {land / best_other:.1f}x (paper: 6.5x); LaND / straight ahead: "
+                f"{land / (straight['average_m'] or np.nan):.1f}x; on {s.table1_km:g} km of test sidewalks per "
+                f"method and seed, {s.seeds} training seeds.")
     return "\n".join(rows) + "\n"
 
 
@@ -167,6 +171,10 @@ def main(argv=None) -> int:
              where / "results.json", args.fresh)
         for method, r in zip(("land", "bc", "kendall"), json.loads((where / "results.json").read_text())):
             results["table1"].setdefault(method, []).append(r)
+    where = out / "table1_straight"  # issue 3's reference: one run, the policy has nothing to train
+    step("evaluate", evaluate.main, evaluate_argv(["straight"], s.table1_km, evaluate.TEST_SEED_BASE, where, s),
+         where / "results.json", args.fresh)
+    [results["straight"]] = json.loads((where / "results.json").read_text())
     times["table1_min"] = (time.monotonic() - t) / 60
 
     t = time.monotonic()
@@ -195,6 +203,7 @@ def main(argv=None) -> int:
     (out / "table2.md").write_text(table2(results, s))
     pooled = [evaluate.summarise(NAMES[m], [t for r in results["table1"][m] for t in r["trajectories_list"]])
               for m in ("land", "bc", "kendall")]
+    pooled.append(evaluate.summarise("Straight ahead", results["straight"]["trajectories_list"]))
     evaluate.plot_fig7(pooled, out / "fig7.png", f"{s.table1_km:g} km of test sidewalks x {s.seeds} seeds")
     print("\n" + table1(results, s) + "\n" + table2(results, s))
     print("times (min): " + ", ".join(f"{k} {v:.1f}" for k, v in times.items()))

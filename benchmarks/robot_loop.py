@@ -33,6 +33,7 @@ from benchmarks._machine import describe  # noqa: E402
 from land.camera import Preprocess  # noqa: E402
 from land.jackal import Jackal  # noqa: E402
 from land.model import CheckpointError  # noqa: E402
+from land.planner import PlannerConfig  # noqa: E402
 from land.policies import Straight, make_policy  # noqa: E402
 from tools.jackal_emulator import JackalEmulator  # noqa: E402
 
@@ -79,7 +80,8 @@ def main(argv=None) -> int:
         try:
             robot.connect()
             if args.checkpoint:
-                policy = make_policy("land", robot, checkpoint=args.checkpoint, num_samples=args.num_samples)
+                policy = make_policy("land", robot, checkpoint=args.checkpoint,
+                                     planner=PlannerConfig(num_samples=args.num_samples))
                 label = f"LaND planner, N = {args.num_samples}, {args.checkpoint}"
             else:
                 policy, label = Straight(), "NO PLANNING (a constant policy; pass --checkpoint for the full loop)"

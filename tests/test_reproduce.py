@@ -14,6 +14,7 @@ def test_the_tiny_reproduction_writes_every_artefact(tmp_path):
     assert len(results["table2"]) == 2
     t1, t2 = (out / "table1.md").read_text(), (out / "table2.md").read_text()
     assert "LaND (ours)" in t1 and "Behavioural cloning" in t1 and "Kendall et al." in t1 and "87.5" in t1
+    assert "Straight ahead" in t1 and results["straight"]["distance_m"] > 0
     assert "LaND with finetuning" in t2 and "218.3" in t2
     assert (out / "fig7.png").stat().st_size > 10_000
     assert results["times"]["total_min"] > 0
