@@ -36,10 +36,10 @@ class Robot(Protocol):
 class SimRobot:
     """The simulator behind the robot interface: one send_action is one 0.5 m step."""
 
-    def __init__(self, seed: int = 0, scene_length: float = 1000.0):
+    def __init__(self, seed: int = 0, scene_length: float | None = None):
         from sim2d import SidewalkEnv
 
-        self.env = SidewalkEnv(scene_length=scene_length)
+        self.env = SidewalkEnv() if scene_length is None else SidewalkEnv(scene_length=scene_length)
         self.seed = seed
         self._obs: Observation | None = None
 

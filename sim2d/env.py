@@ -54,7 +54,8 @@ class SidewalkEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"]}
 
-    def __init__(self, scene_length: float = 1000.0, heading_noise: float = 0.1, render_mode: str | None = None):
+    def __init__(self, scene_length: float = S.SCENE_LENGTH, heading_noise: float = 0.1,
+                 render_mode: str | None = None):
         self.scene_length = scene_length
         self.heading_noise = heading_noise
         self.render_mode = render_mode

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 TEST_SEED_BASE = 100_000
+SCENE_LENGTH = 250.0  # m, one block: each scene has its own colours, so more scenes per km teach more of them
 PATH_DS = 0.25  # centreline sample spacing (m)
 ROBOT_LENGTH, ROBOT_WIDTH, ROBOT_HEIGHT = 0.50, 0.43, 0.40  # Clearpath Jackal
 MIN_GAP = ROBOT_WIDTH + 0.40  # free sidewalk width every obstacle leaves
@@ -402,7 +403,7 @@ def _shadows(scene: Scene, rng: np.random.Generator) -> None:
         scene.shadows.append(_blob(rng, centre, rng.uniform(0.8, 3.0), rng.uniform(0.6, 2.0)))
 
 
-def generate(seed: int, length: float = 500.0) -> Scene:
+def generate(seed: int, length: float = SCENE_LENGTH) -> Scene:
     """The scene of `seed`: deterministic, `length` metres of sidewalk."""
     rng = np.random.default_rng(seed)
     held_out = seed >= TEST_SEED_BASE

@@ -1,0 +1,101 @@
+"""Why LaND disengages where it does: the model or the planner? Two drives on the same test sidewalk
+with the planner of land/planner.py:
+
+  oracle  every candidate scored by the simulator's ground truth (SidewalkEnv.outcomes) instead of
+          the model: the planner's upper bound, with a perfect model of disengagement;
+  model   the candidates scored by the checkpoint, as LaND drives. At every step the same candidates
+          are also scored by the truth, which gives the model's AUROC on the states LaND itself visits,
+          and, for each disengagement, whether H - 1 steps before it (the first plan whose horizon
+          reached it) a candidate the truth calls safe for the whole horizon was on offer: then the
+          model ranked it wrongly; if not, sampling or the sim is to blame.
+
+The truth costs H simulated steps per candidate, so N is small here (256, not 8192).
+
+    python tools/diagnose.py --checkpoint runs/repro/land_seed0/model.safetensors --km 0.3
+"""
+
+import argparse
+import json
+import sys
+from collections import Counter, deque
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from evaluate import TEST_SEED_BASE  # noqa: E402
+from land.metrics import auroc  # noqa: E402
+from land.model import load  # noqa: E402
+from land.planner import Planner, PlannerConfig  # noqa: E402
+from land.robot import SimRobot  # noqa: E402
+from land.spec import REASON_NAMES, STEP_M  # noqa: E402
+
+
+def drive(planner: Planner, use_truth: bool, steps: int, seed: int, desc: str) -> dict:
+    robot = SimRobot(seed=seed)
+    robot.connect()
+    env, obs = robot.env, robot.get_observation()
+    reasons, scores, labels, safe_on_offer = Counter(), [], [], []
+    offered = deque(maxlen=planner.horizon)  # was a truly safe candidate sampled, over the last H steps
+    for _ in tqdm(range(steps), desc=desc, unit="step"):
+        actions = planner.sample(planner.mean, planner.noise())
+        truth = env.outcomes(actions.numpy())  # (N, H): disengaged by step h
+        if use_truth:
+            prob = torch.from_numpy(truth.astype(np.float32))
+        else:
+            with torch.inference_mode():
+                h0, c0 = planner.model.initial_state(torch.from_numpy(obs.image)[None])
+                prob = torch.sigmoid(planner.rollout(h0, c0, actions, planner.config.chunk))
+            scores.append(prob.numpy().ravel())
+            labels.append(truth.ravel())
+        offered.append(bool((~truth[:, -1]).any()))
+        planner.mean = planner.update(actions, planner.cost(prob, actions))
+        robot.send_action(float(planner.mean[0]))
+        obs = robot.get_observation()
+        if obs.disengaged:
+            reasons[REASON_NAMES[obs.reason]] += 1
+            safe_on_offer.append(offered[0])  # H - 1 steps before: the first plan whose horizon saw it
+            offered.clear()
+            planner.reset()
+    metres = steps * STEP_M
+    out = {"metres": metres, "disengagements": sum(reasons.values()), "reasons": dict(reasons),
+           "m_per_disengagement": metres / sum(reasons.values()) if reasons else None,
+           "safe_candidate_on_offer_at_disengagements": float(np.mean(safe_on_offer)) if safe_on_offer else None}
+    if scores:
+        s, t = np.concatenate(scores), np.concatenate(labels)
+        out |= {"on_policy_auroc": auroc(s, t), "on_policy_positive_rate": float(t.mean())}
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--checkpoint", required=True, help="a LaND model trained by train.py")
+    p.add_argument("--km", type=float, default=0.3, help="engaged distance of each drive")
+    p.add_argument("--num-samples", type=int, default=256, help="N candidates per step (truth costs N x H steps)")
+    p.add_argument("--seed", type=int, default=TEST_SEED_BASE, help="first test scene")
+    p.add_argument("--out", help="write the results as JSON here")
+    args = p.parse_args(argv)
+    model, _ = load(args.checkpoint, "land")
+    steps = int(round(args.km * 1000 / STEP_M))
+    results = {}
+    for name, use_truth in (("oracle", True), ("model", False)):
+        planner = Planner(model, PlannerConfig(num_samples=args.num_samples))
+        results[name] = drive(planner, use_truth, steps, args.seed, name)
+    for name, r in results.items():
+        each = f"{r['m_per_disengagement']:.1f} m each" if r["m_per_disengagement"] else "none"
+        line = f"{name:6s} {r['metres']:.0f} m, {r['disengagements']} disengagements ({each}) {r['reasons']}"
+        offer = r["safe_candidate_on_offer_at_disengagements"]
+        if offer is not None:
+            line += f"; a truly safe plan was on offer H - 1 steps before {100 * offer:.0f}% of them"
+        if "on_policy_auroc" in r:
+            line += f"; on-policy AUROC {r['on_policy_auroc']:.3f} (positive rate {r['on_policy_positive_rate']:.2f})"
+        print(line)
+    if args.out:
+        Path(args.out).write_text(json.dumps(results, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
