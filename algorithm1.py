@@ -43,17 +43,21 @@ QUICK = Scale(random_km=0.6, straight_km=0.3, land_km=0.3, steps=600, retrain_st
 
 
 def step(name: str, main, argv: list[str], output: Path, fresh: bool) -> None:
-    """Run one stage (script.main(argv)) unless its output is already there."""
+    """Run one stage (script.main(argv)) unless it finished before. A stage that was interrupted
+    (a partial dataset loads fine, so its existence proves nothing) is redone from scratch."""
     print(f"\n$ python {name}.py {shlex.join(argv)}", flush=True)
-    if output.exists() and not fresh:
+    done = output.with_name(output.name + ".done")  # written only once the stage has finished
+    if done.exists() and output.exists() and not fresh:
         print(f"  (skipped: {output} exists)")
         return
     if output.exists():
         shutil.rmtree(output) if output.is_dir() else output.unlink()
+    done.unlink(missing_ok=True)
     start = time.monotonic()
     status = main(argv)
     if status:
         raise SystemExit(f"{name}.py failed with exit status {status}")
+    done.write_text(shlex.join([name, *argv]) + "\n")
     print(f"  ({time.monotonic() - start:.0f} s)")
 
 

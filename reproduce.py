@@ -52,7 +52,7 @@ class Scale:
 
 
 PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7},
-              steps={"land": 8000, "bc": 3000, "kendall": 3000}, rl_steps=20000, finetune_steps=1000,
+              steps={"land": 8000, "bc": 3000, "kendall": 1500}, rl_steps=10000, finetune_steps=1000,
               batch_size=64, seeds=3, table1_km=2.3, table2_km=1.3, num_samples=8192)
 QUICK = Scale(random_km=1.0, collect_km={"land": 0.3, "bc": 0.2, "kendall": 0.2},
               steps={"land": 800, "bc": 300, "kendall": 300}, rl_steps=2000, finetune_steps=150,

@@ -20,3 +20,28 @@ def test_the_tiny_reproduction_writes_every_artefact(tmp_path):
     assert results["times"]["total_min"] > 0
     data = tmp_path / "data" / "repro_tiny"
     assert {p.name for p in data.iterdir()} >= {"random", "by_land", "by_bc", "by_kendall", "table2_seed0"}
+
+
+def test_a_finished_stage_is_skipped_and_an_interrupted_one_redone(tmp_path):
+    from algorithm1 import step
+
+    out, calls = tmp_path / "dataset", []
+
+    def interrupted(argv):
+        out.mkdir()  # a partial dataset: it exists, but the stage never finished
+        raise KeyboardInterrupt
+
+    def stage(argv):
+        calls.append(argv)
+        out.mkdir(exist_ok=True)
+        return 0
+
+    try:
+        step("collect", interrupted, [], out, fresh=False)
+    except KeyboardInterrupt:
+        pass
+    step("collect", stage, ["a"], out, fresh=False)  # redone, although its output exists
+    step("collect", stage, ["b"], out, fresh=False)  # skipped: finished
+    assert calls == [["a"]]
+    step("collect", stage, ["c"], out, fresh=True)
+    assert calls == [["a"], ["c"]]
