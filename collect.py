@@ -35,6 +35,7 @@ def parse_args(argv=None):
     p.add_argument("--resume", action="store_true", help="append to an existing dataset at --out")
     p.add_argument("--seed", type=int, default=0,
                    help="first sim scene (training scenes are < 100000; evaluate.py uses 100000 and up)")
+    p.add_argument("--scene-length", type=float, help="metres per sim scene (default 250: sim2d/scene.py)")
     p.add_argument("--commit-every", type=float, default=20.0,
                    help="seconds between crash-safe commits: a kill loses at most about this much")
     p.add_argument("--push-to-hub", metavar="USER/NAME", help="upload the finished dataset to the Hugging Face Hub")
@@ -48,13 +49,16 @@ def parse_args(argv=None):
         p.error("--km and --episodes must be positive")
     if args.seed < 0:
         p.error("--seed must be >= 0")
+    if args.scene_length is not None and args.scene_length < 50:
+        p.error("--scene-length must be at least 50 m")
     return args
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
     try:
-        robot = make_robot(args.sim, args.robot, seed=args.seed, **jackal.options(args))
+        robot = make_robot(args.sim, args.robot, seed=args.seed, scene_length=args.scene_length,
+                           **jackal.options(args))
         policy = make_policy(args.policy, robot, args.checkpoint, seed=args.seed, planner=planner.config_of(args))
         recorder = Recorder(args.out, resume=args.resume, commit_every_s=args.commit_every,
                             robot_type="sim2d" if args.sim else "jackal")

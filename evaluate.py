@@ -35,18 +35,21 @@ def parse_args(argv=None):
                    help="policies, NAME or NAME=CHECKPOINT (land, bc, kendall need one)")
     p.add_argument("--km", type=float, default=2.3, help="engaged kilometres per policy (Table I: 2.3)")
     p.add_argument("--seed", type=int, default=TEST_SEED_BASE, help="first test scene")
+    p.add_argument("--scene-length", type=float, help="metres per sim scene (default 250: sim2d/scene.py)")
     p.add_argument("--out", default="results/eval", help="directory for results.json, table.md, fig7.png")
     planner.add_arguments(p)
     args = p.parse_args(argv)
     if args.km <= 0:
         p.error("--km must be positive")
+    if args.scene_length is not None and args.scene_length < 50:
+        p.error("--scene-length must be at least 50 m")
     return args
 
 
 def evaluate_policy(spec: str, args) -> dict:
     """Drive one policy over the test sidewalks; its statistics and trajectories."""
     name, _, checkpoint = spec.partition("=")
-    robot = make_robot(True, seed=args.seed)
+    robot = make_robot(True, seed=args.seed, scene_length=args.scene_length)
     policy = make_policy(name, robot, checkpoint or None, seed=args.seed, planner=planner.config_of(args))
     log, status = run(robot, policy, args.km * 1000, None, f"evaluate {name}")
     if status:

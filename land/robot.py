@@ -89,11 +89,12 @@ class SimRobot:
         return world_to_top_down(*self.env.pose[:2])(world)
 
 
-def make_robot(sim: bool, port: str | None = None, seed: int = 0, **jackal_kwargs) -> Robot:
+def make_robot(sim: bool, port: str | None = None, seed: int = 0, scene_length: float | None = None,
+               **jackal_kwargs) -> Robot:
     """The simulator (`--sim`) or the Jackal behind the serial shim (`--robot PORT`); the Jackal's
     options (camera, speed, calibration: land/jackal.py) are ignored in the sim."""
     if sim:
-        return SimRobot(seed=seed)
+        return SimRobot(seed=seed, scene_length=scene_length)
     from .jackal import Jackal  # the serial shim (docs/protocol.md)
 
     return Jackal(port, **jackal_kwargs)

@@ -100,6 +100,7 @@ def test_a_dataset_with_another_schema_is_refused_and_left_untouched(tmp_path, c
 @pytest.mark.parametrize("argv, message", [
     (["--km", "-1"], "must be positive"),
     (["--policy", "warp"], "unknown policy"),
+    (["--scene-length", "10"], "at least 50 m"),
 ])
 def test_bad_input_gets_a_one_line_error(tmp_path, capsys, argv, message):
     out = tmp_path / "never"
