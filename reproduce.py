@@ -185,7 +185,9 @@ def main(argv=None) -> int:
                                        str(s.table2_km), "--seed", str(TABLE2_SEED), "--num-samples",
                                        str(s.num_samples), "--out", str(recorded)], recorded, args.fresh)
         tuned = runs / f"land_seed{seed}_finetuned"
-        step("train", train.main, train_argv("land", [str(recorded)], tuned, s, seed, init=land,
+        # Alg. 1 aggregates: finetune on everything so far plus the new run. (On the new run alone, its
+        # few disengagements fill half of every batch and the model overfits them: README, Table II.)
+        step("train", train.main, train_argv("land", datasets + [str(recorded)], tuned, s, seed, init=land,
                                              steps=s.finetune_steps), tuned / "model.safetensors", args.fresh)
         where = out / f"table2_seed{seed}"
         step("evaluate", evaluate.main, evaluate_argv([f"land={tuned / 'model.safetensors'}"], s.table2_km,
