@@ -17,7 +17,7 @@ from land.dataset import DatasetError, Recorder, push_to_hub
 from land.drive import reason_counts, run
 from land.model import CheckpointError
 from land.policies import make_policy
-from land.robot import make_robot
+from land.robot import add_sim_arguments, make_robot
 
 
 def parse_args(argv=None):
@@ -35,7 +35,7 @@ def parse_args(argv=None):
     p.add_argument("--resume", action="store_true", help="append to an existing dataset at --out")
     p.add_argument("--seed", type=int, default=0,
                    help="first sim scene (training scenes are < 100000; evaluate.py uses 100000 and up)")
-    p.add_argument("--scene-length", type=float, help="metres per sim scene (default 250: sim2d/scene.py)")
+    add_sim_arguments(p)
     p.add_argument("--commit-every", type=float, default=20.0,
                    help="seconds between crash-safe commits: a kill loses at most about this much")
     p.add_argument("--push-to-hub", metavar="USER/NAME", help="upload the finished dataset to the Hugging Face Hub")
@@ -49,8 +49,6 @@ def parse_args(argv=None):
         p.error("--km and --episodes must be positive")
     if args.seed < 0:
         p.error("--seed must be >= 0")
-    if args.scene_length is not None and args.scene_length < 50:
-        p.error("--scene-length must be at least 50 m")
     return args
 
 

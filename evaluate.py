@@ -22,7 +22,7 @@ from land.drive import run
 from land.metrics import distance_stats, survival_curve
 from land.model import CheckpointError
 from land.policies import make_policy
-from land.robot import make_robot
+from land.robot import add_sim_arguments, make_robot
 from sim2d import TEST_SEED_BASE
 
 
@@ -35,14 +35,12 @@ def parse_args(argv=None):
                    help="policies, NAME or NAME=CHECKPOINT (land, bc, kendall need one)")
     p.add_argument("--km", type=float, default=2.3, help="engaged kilometres per policy (Table I: 2.3)")
     p.add_argument("--seed", type=int, default=TEST_SEED_BASE, help="first test scene")
-    p.add_argument("--scene-length", type=float, help="metres per sim scene (default 250: sim2d/scene.py)")
+    add_sim_arguments(p)
     p.add_argument("--out", default="results/eval", help="directory for results.json, table.md, fig7.png")
     planner.add_arguments(p)
     args = p.parse_args(argv)
     if args.km <= 0:
         p.error("--km must be positive")
-    if args.scene_length is not None and args.scene_length < 50:
-        p.error("--scene-length must be at least 50 m")
     return args
 
 

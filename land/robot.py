@@ -2,6 +2,7 @@
 connect, get_observation, send_action, disconnect), so collect.py, plan.py and evaluate.py run
 unchanged on either (`--sim` or `--robot PORT`)."""
 
+import argparse
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -87,6 +88,19 @@ class SimRobot:
         c, s = np.cos(yaw), np.sin(yaw)
         world = np.asarray(points) @ np.array([[c, s], [-s, c]]) + np.array([x, y])
         return world_to_top_down(*self.env.pose[:2])(world)
+
+
+def _scene_length(text: str) -> float:
+    value = float(text)
+    if not value >= 50:  # also refuses nan
+        raise argparse.ArgumentTypeError("must be at least 50 m")
+    return value
+
+
+def add_sim_arguments(parser) -> None:
+    """The simulator's options, for every script that can drive it."""
+    parser.add_argument("--scene-length", type=_scene_length, metavar="M",
+                        help="metres per sim scene (default 250: sim2d/scene.py)")
 
 
 def make_robot(sim: bool, port: str | None = None, seed: int = 0, scene_length: float | None = None,
