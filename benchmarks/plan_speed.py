@@ -6,9 +6,9 @@ Targets checked (printed, never asserted), with the CPU encoder (small_cnn):
       same run (a 2048 x 2048 x 2048 matmul).
 
 The rollout's FLOPs are counted the conventional way for an LSTM over N sequences of length H,
-2 * N * H * (input + hidden) * 4 * hidden multiply-adds for the gates (the planner's shortcut of
-computing the shared first recurrent product once is not credited as extra work), plus the action
-embedding and the output head, divided by the measured time of that part of the step.
+2 * N * H * (input + hidden) * 4 * hidden for the gates (the work land/planner.py does), plus the
+action embedding and the output head, divided by the measured time of that part of the step; the
+bias additions and the gates' nonlinearities are not counted.
 
     python benchmarks/plan_speed.py [--encoder small_cnn|mobilenet_v2] [--samples 8192]
 """
@@ -45,11 +45,12 @@ def main() -> None:
     p.add_argument("--encoder", default="small_cnn", help="small_cnn (the CPU default) or mobilenet_v2")
     p.add_argument("--samples", type=int, default=8192, help="N")
     p.add_argument("--repeats", type=int, default=50, help="timed planning steps")
+    p.add_argument("--chunk", type=int, default=PlannerConfig.chunk, help="samples per rollout chunk")
     args = p.parse_args()
     print(describe("torch", "numpy"), f"; torch threads {torch.get_num_threads()}")
     torch.manual_seed(0)
     model = DisengagementModel(ModelConfig(encoder=args.encoder)).eval()
-    planner = Planner(model, PlannerConfig(num_samples=args.samples))
+    planner = Planner(model, PlannerConfig(num_samples=args.samples, chunk=args.chunk))
     rng = np.random.default_rng(0)
     obs = Observation(rng.integers(0, 255, (96, 192, 3), dtype=np.uint8), True, False, 0, np.zeros(3), 0.0)
 

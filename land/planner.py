@@ -31,7 +31,7 @@ class PlannerConfig:
     alpha: float = 0.0  # weight of the goal-heading term of eq. 2 (0: no junctions to choose at)
     goal: float = 0.0  # g, the desired heading change
     code_cost: bool = False  # the original code's cost: 0.5^h weights (sum H), + 0.05 a^2, mean over h
-    chunk: int = 1024  # samples per rollout chunk (cache-sized)
+    chunk: int = 2048  # samples per rollout chunk (cache-sized)
     seed: int = 0
 
 
@@ -57,42 +57,74 @@ def config_of(args, seed: int = 0) -> "PlannerConfig":
 
 
 class FastRollout:
-    """model.rollout for one image and many action sequences, without autograd, chunked."""
+    """model.rollout for one image and many action sequences, without autograd, in cache-sized chunks.
+
+    Every LSTM step is one matmul, [x_k | h_(k-1) | 1] @ [W_ih; W_hh; b]. All intermediate tensors
+    live in buffers allocated once per chunk size and are written with out=: a fresh multi-megabyte
+    tensor costs more in page faults than the arithmetic that fills it. A step's h goes straight into
+    the next step's input row, and the output head reads every step's h from there.
+    """
 
     def __init__(self, model: DisengagementModel):
-        lstm = model.lstm
+        lstm, embed, head = model.lstm, model.action_embedding, model.output_head
         hidden = lstm.hidden_size
         # Gates reordered (i, f, o | g) so one sigmoid covers three of them.
         order = torch.cat([torch.arange(0, 2 * hidden), torch.arange(3 * hidden, 4 * hidden),
                            torch.arange(2 * hidden, 3 * hidden)])
-        self.w_ih = lstm.weight_ih_l0.detach()[order].t().contiguous()
-        self.w_hh = lstm.weight_hh_l0.detach()[order].t().contiguous()
-        self.bias = (lstm.bias_ih_l0 + lstm.bias_hh_l0).detach()[order].contiguous()
-        self.hidden = hidden
-        self.model = model
+        w_ih = lstm.weight_ih_l0.detach()[order].t()
+        w_hh = lstm.weight_hh_l0.detach()[order].t()
+        bias = (lstm.bias_ih_l0 + lstm.bias_hh_l0).detach()[order]
+        self.lstm_weight = torch.cat([w_ih, w_hh, bias[None]]).contiguous()  # (E + hidden + 1, 4 hidden)
+        # The action embedding Dense(1 -> E) ReLU Dense(E -> E) ReLU, and the head Dense(hidden -> 32) ReLU
+        # Dense(32 -> 1), as (weight^T, bias) pairs; the first layer's input is a scalar: a broadcast product.
+        self.embed1 = (embed[0].weight.detach()[:, 0].clone(), embed[0].bias.detach().clone())
+        self.embed2 = (embed[2].weight.detach().t().contiguous(), embed[2].bias.detach().clone())
+        self.head1 = (head[0].weight.detach().t().contiguous(), head[0].bias.detach().clone())
+        self.head2 = (head[2].weight.detach().t().contiguous(), head[2].bias.detach().clone())
+        self.embedding, self.hidden = w_ih.shape[0], hidden
+        self.workspaces = {}
+
+    def workspace(self, rows: int, horizon: int) -> dict:
+        key = (rows, horizon)
+        if key not in self.workspaces:
+            e, hd, mid = self.embedding, self.hidden, self.head1[0].shape[1]
+            inputs = torch.empty(horizon + 1, rows, e + hd + 1)  # row k: [x_k | h_(k-1) | 1]
+            inputs[..., -1] = 1.0
+            self.workspaces[key] = dict(
+                inputs=inputs, gates=torch.empty(rows, 4 * hd), c=torch.empty(rows, hd),
+                tanh_c=torch.empty(rows, hd), embed1=torch.empty(horizon, rows, e),
+                embed2=torch.empty(horizon * rows, e), head1=torch.empty(horizon * rows, mid),
+                logits=torch.empty(horizon * rows, 1))
+        return self.workspaces[key]
 
     @torch.inference_mode()
     def __call__(self, h0: torch.Tensor, c0: torch.Tensor, actions: torch.Tensor, chunk: int) -> torch.Tensor:
         """(h0, c0) of shape (1, hidden), actions (N, H) -> logits (N, H)."""
-        m, hd = self.model, self.hidden
+        e, hd = self.embedding, self.hidden
         n, horizon = actions.shape
-        x = m.action_embedding((actions / TURN_LIMIT).unsqueeze(-1))  # (N, H, E)
-        recurrent0 = h0 @ self.w_hh  # every sample starts from the same state: one product for all
-        logits = torch.empty(n, horizon)
+        scaled = (actions / TURN_LIMIT).t().unsqueeze(-1)  # (H, N, 1), step-major; a / 0.5 as the original
+        logits = torch.empty(horizon, n)
         for s in range(0, n, chunk):
-            e = min(s + chunk, n)
-            gates_in = torch.addmm(self.bias, x[s:e].reshape(-1, x.shape[-1]), self.w_ih).view(e - s, horizon, -1)
-            c, h = c0, None
-            outputs = []
+            rows = min(chunk, n - s)
+            w = self.workspace(rows, horizon)
+            inputs, gates, c = w["inputs"], w["gates"], w["c"]
+            torch.addcmul(self.embed1[1], scaled[:, s: s + rows], self.embed1[0], out=w["embed1"]).relu_()
+            torch.addmm(self.embed2[1], w["embed1"].view(-1, e), self.embed2[0], out=w["embed2"])
+            torch.clamp_min(w["embed2"].view(horizon, rows, e), 0.0, out=inputs[:horizon, :, :e])
+            inputs[0, :, e: e + hd] = h0
+            c.copy_(c0.expand(rows, -1))
             for k in range(horizon):
-                g = gates_in[:, 0] + recurrent0 if k == 0 else torch.addmm(gates_in[:, k], h, self.w_hh)
-                g[:, : 3 * hd].sigmoid_()
-                g[:, 3 * hd:].tanh_()
-                c = torch.addcmul(g[:, hd: 2 * hd] * c, g[:, :hd], g[:, 3 * hd:])
-                h = torch.tanh(c).mul_(g[:, 2 * hd: 3 * hd])
-                outputs.append(h)
-            logits[s:e] = m.output_head(torch.stack(outputs, 1)).squeeze(-1)
-        return logits
+                torch.mm(inputs[k], self.lstm_weight, out=gates)
+                gates[:, : 3 * hd].sigmoid_()
+                gates[:, 3 * hd:].tanh_()
+                c.mul_(gates[:, hd: 2 * hd]).addcmul_(gates[:, :hd], gates[:, 3 * hd:])
+                torch.tanh(c, out=w["tanh_c"])
+                torch.mul(w["tanh_c"], gates[:, 2 * hd: 3 * hd], out=inputs[k + 1, :, e: e + hd])
+            h = inputs[1:, :, e: e + hd].reshape(horizon * rows, hd)  # a strided view, no copy
+            torch.addmm(self.head1[1], h, self.head1[0], out=w["head1"]).relu_()
+            torch.addmm(self.head2[1], w["head1"], self.head2[0], out=w["logits"])
+            logits[:, s: s + rows] = w["logits"].view(horizon, rows)
+        return logits.t()
 
 
 class Planner:
