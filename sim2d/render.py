@@ -1,9 +1,10 @@
 """Rendering: a top-down raster of the scene in world-anchored tiles, and a 170 deg pseudo-camera.
 
-The ground is rasterised lazily into TILE_M x TILE_M tiles (material, colour and obstacle id per
-5 cm cell) and cached. The tiles within view of the robot sit in a toroidal 4 x 4-tile window:
-tile (tx, ty) lives in slot (tx mod 4, ty mod 4), so moving on copies in only the new tiles and a
-world cell is found with a bitwise and.
+The ground is rasterised lazily into TILE_M x TILE_M tiles (a colour code and an obstacle id per
+5 cm cell) and cached. The code packs the material, the texture level and the shade into a byte;
+colours are looked up only for the pixels the camera samples. The tiles within view of the robot
+sit in a toroidal 4 x 4-tile window: tile (tx, ty) lives in slot (tx mod 4, ty mod 4), so moving on
+copies in only the new tiles and a world cell is found with a bitwise and.
 
 The camera is an equidistant cylindrical (equirectangular) projection: column = azimuth, row =
 elevation, both linear in angle, so 192 columns span 170 deg and 96 rows span 85 deg. A pinhole
@@ -39,7 +40,7 @@ VIEW_M = 15.0  # ground and obstacles farther than this fade into haze
 REACH_M = VIEW_M + CAMERA_FORWARD + 2 * RES  # farthest cell the camera samples
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=64)  # every texture (texture_seed % 64): 17 MB
 def _noise(seed: int, size: int = 256) -> np.ndarray:
     """World-anchored, tileable texture in [0, LEVELS): blotches plus fine grain."""
     rng = np.random.default_rng(seed)
@@ -52,6 +53,9 @@ def _noise(seed: int, size: int = 256) -> np.ndarray:
     total = (total - total.mean()) / (total.std() + 1e-6)
     level = np.clip((total * 2.6 + LEVELS / 2), 0, LEVELS - 1).astype(np.uint8)
     return np.pad(level, ((0, TILE_PX), (0, TILE_PX)), mode="wrap")  # any tile is one slice
+
+
+MATERIAL_SHIFT = (2 * LEVELS).bit_length() - 1  # material = code >> MATERIAL_SHIFT
 
 
 def _colour_table(style: S.Style) -> np.ndarray:
@@ -85,7 +89,7 @@ class GroundMap:
         self.scene = scene
         self.noise = _noise(scene.style.texture_seed % 64)  # 64 textures, shared between scenes
         self.lut = _colour_table(scene.style)
-        self.tiles: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.tiles: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         self.max_tiles = max_tiles
         self.window_key = None
         w, sc = scene.width, scene
@@ -99,14 +103,16 @@ class GroundMap:
             self.bands.append((S.STRIP, -(w / 2 + sc.strip / 2), sc.strip))
         self.margin = w / 2 + sc.strip + sc.curb + sc.street + 1.0
         self.normals = sc.normal(np.arange(len(sc.xy)))
-        self.win = [np.zeros((WRAP + 1, WRAP + 1), t) for t in (np.uint32, np.uint8, np.uint16)]
+        self.win = [np.zeros((WRAP + 1, WRAP + 1), t) for t in (np.uint8, np.uint16)]  # code, obstacle id
         self.slot_owner: dict[tuple[int, int], tuple[int, int]] = {}
         street_edge = -(w / 2 + sc.strip + sc.curb)
         self.driveways = [(scene.driveway_quad(k, street_edge, far), scene.driveway_quad(k, street_edge, -w / 2))
                           for k, (_, _, far) in enumerate(scene.driveways)]  # (whole, apron by the street)
         quads = [whole for whole, _ in self.driveways]
+        self.footprints = [o.polygon() for o in scene.obstacles]
         self._bounds = {name: _bounds(polys) for name, polys in [
-            ("obstacles", [o.polygon() for o in scene.obstacles]), ("driveways", quads), ("shadows", scene.shadows)]}
+            ("obstacles", self.footprints), ("driveways", quads), ("shadows", scene.shadows)]}
+        self.path_x, self.path_y = np.ascontiguousarray(sc.xy[:, 0]), np.ascontiguousarray(sc.xy[:, 1])
 
     def material_rgb(self, material: int) -> np.ndarray:
         """The mid-texture, unshaded colour of a ground material (RGB)."""
@@ -127,7 +133,7 @@ class GroundMap:
         lo, hi = origin - self.margin, origin + TILE_M + self.margin
         sc = self.scene
         material = np.full((TILE_PX, TILE_PX), S.LAWN, np.uint8)
-        near = np.all((sc.xy > lo) & (sc.xy < hi), axis=1)
+        near = (self.path_x > lo[0]) & (self.path_x < hi[0]) & (self.path_y > lo[1]) & (self.path_y < hi[1])
         runs = _runs(near)
         normals = self.normals
 
@@ -139,7 +145,8 @@ class GroundMap:
         for m, offset, width in self.bands:
             polyline(offset, width, m, material)
         box_lo, box_hi = origin - 1, origin + TILE_M + 1
-        for k in self._overlapping("driveways", box_lo, box_hi):
+        driveways = self._overlapping("driveways", box_lo, box_hi)
+        for k in driveways:
             whole, apron = self.driveways[k]
             cv2.fillPoly(material, [self._px(whole, origin)], S.DRIVEWAY, cv2.LINE_8, 4)
             cv2.fillPoly(material, [self._px(apron, origin)], S.APRON, cv2.LINE_8, 4)
@@ -155,13 +162,14 @@ class GroundMap:
         ends = sc.xy[at, None] + np.array([-sc.width / 2, sc.width / 2])[None, :, None] * normals[at, None]
         cv2.polylines(joints, list(self._px(ends, origin)), False, 1, 1, cv2.LINE_8, 4)
         seams = []  # the sidewalk's edges where a driveway meets it
-        for k in self._overlapping("driveways", box_lo, box_hi):
+        for k in driveways:
             i0, i1, _ = sc.driveways[k]
             for n in (-sc.width / 2, sc.width / 2):
                 seams.append(self._px(sc.xy[i0:i1 + 1] + n * normals[i0:i1 + 1], origin))
         if seams:
             cv2.polylines(joints, seams, False, 1, 1, cv2.LINE_8, 4)
-        level[(joints > 0) & (material >= S.SIDEWALK) & (material <= S.APRON)] = 1  # sidewalk, driveway, apron
+        paved = (material - np.uint8(S.SIDEWALK)) <= S.APRON - S.SIDEWALK  # sidewalk, driveway, apron (lawn wraps)
+        level[joints.view(bool) & paved] = 1  # joints holds 0 or 1
         shade = np.zeros_like(material)
         shadows = [self._px(sc.shadows[k], origin) for k in self._overlapping("shadows", box_lo, box_hi)]
         if shadows:
@@ -173,19 +181,18 @@ class GroundMap:
                 centre = tuple(self._px(o.center, origin))
                 cv2.circle(obstacle, centre, int(o.size[0] / RES * 16), int(k) + 1, -1, cv2.LINE_8, 4)
             else:
-                cv2.fillPoly(obstacle, [self._px(o.polygon(), origin)], int(k) + 1, cv2.LINE_8, 4)
+                cv2.fillPoly(obstacle, [self._px(self.footprints[k], origin)], int(k) + 1, cv2.LINE_8, 4)
         code = material * np.uint8(2 * LEVELS) + level * np.uint8(2) + shade  # < 256 by construction
-        colour = np.take(self.lut, code)
-        self.tiles[key] = (colour, material, obstacle)
+        self.tiles[key] = (code, obstacle)
         return self.tiles[key]
 
     def _overlapping(self, name: str, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Indices of the primitives whose bounding boxes overlap the box [lo, hi]."""
-        b_lo, b_hi = self._bounds[name]
-        return np.flatnonzero(np.all(b_hi > lo, axis=1) & np.all(b_lo < hi, axis=1))
+        (lo_x, lo_y), (hi_x, hi_y) = self._bounds[name]
+        return np.flatnonzero((hi_x > lo[0]) & (hi_y > lo[1]) & (lo_x < hi[0]) & (lo_y < hi[1]))
 
-    def window(self, xy, yaw: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(colour uint32, material, obstacle id) toroidal buffers holding every tile in view.
+    def window(self, xy, yaw: float | None = None) -> list[np.ndarray]:
+        """[colour code uint8, obstacle id uint16]: toroidal buffers holding every tile in view.
 
         With a heading, only the half-disc the camera sees (and the robot's own cell) is loaded.
         """
@@ -217,13 +224,14 @@ class GroundMap:
     def material_at(self, xy) -> int:
         """The ground material under a point (which must lie in the current window)."""
         x, y = xy
-        return int(self.win[1][(int(y / RES) + OFFSET_PX) & WRAP, (int(x / RES) + OFFSET_PX) & WRAP])
+        return int(self.win[0][(int(y / RES) + OFFSET_PX) & WRAP, (int(x / RES) + OFFSET_PX) & WRAP]) >> MATERIAL_SHIFT
 
 
 def _bounds(polygons: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Bounding boxes as ((min x, min y), (max x, max y)), each a contiguous array over the polygons."""
     if not polygons:
-        return np.zeros((0, 2)), np.zeros((0, 2))
-    return np.array([p.min(0) for p in polygons]), np.array([p.max(0) for p in polygons])
+        return np.zeros((2, 0)), np.zeros((2, 0))
+    return np.array([p.min(0) for p in polygons]).T.copy(), np.array([p.max(0) for p in polygons]).T.copy()
 
 
 def _pack(rgb: np.ndarray) -> np.ndarray:
@@ -266,9 +274,7 @@ class Camera:
         sky[self.horizon:] = self.haze
         self.sky = np.repeat(_pack(sky)[:, None], IMAGE_WIDTH, 1)
         obs = ground.scene.obstacles
-        self.ob_bottom = np.array([0.0] + [o.bottom for o in obs])
-        self.ob_top = np.array([0.0] + [o.top for o in obs])
-        self.ob_split = np.array([0.0] + [o.split for o in obs])
+        self.ob_heights = np.array([(0.0, 0.0, 0.0)] + [(o.top, o.split, o.bottom) for o in obs])
         # Packed obstacle colours per distance-fog level: (obstacles + 1, FOG_LEVELS).
         self.fog_scale = FOG_LEVELS / VIEW_M
         fog = np.clip((np.arange(FOG_LEVELS) / self.fog_scale - 6.0) / (VIEW_M - 6.0), 0, 0.8)[None, :, None]
@@ -277,13 +283,14 @@ class Camera:
             rgb = np.clip(np.array([[0, 0, 0]] + colours, float) * style.brightness, 0, 255)[:, None]
             return _pack(rgb * (1 - fog) + self.haze * fog)
 
-        self.ob_upper = faded([o.color_top for o in obs])
-        self.ob_lower = faded([o.color for o in obs])
+        # (obstacles + 1, 2, FOG_LEVELS): above the split (roofs, car bodies ...), then below it.
+        self.ob_colours = np.stack([faded([o.color_top for o in obs]), faded([o.color for o in obs])], 1)
+        self.ray_fog = np.minimum((self.ray * self.fog_scale).astype(np.int32), FOG_LEVELS - 1)  # per ray sample
         self.glare = _glare_template(self, style)
 
     def render(self, x: float, y: float, yaw: float) -> np.ndarray:
         """The 96 x 192 RGB image from the robot at (x, y) heading yaw."""
-        colour, _, obstacle = self.ground.window((x, y), yaw)
+        code, obstacle = self.ground.window((x, y), yaw)
         cx = np.float32((x + CAMERA_FORWARD * np.cos(yaw)) / RES + OFFSET_PX)
         cy = np.float32((y + CAMERA_FORWARD * np.sin(yaw)) / RES + OFFSET_PX)
         cos_a = (np.cos(self.azimuth + yaw) / RES).astype(np.float32)
@@ -294,21 +301,17 @@ class Camera:
         d = self.distances
         flat = (((cy + d * sin_a).astype(np.int32) & WRAP) << SHIFT) | ((cx + d * cos_a).astype(np.int32) & WRAP)
         n = len(self.ground_dist)
-        img[self.first_ground_row:] = np.take(colour.ravel(), flat[:n])  # np.take: twice as fast as [] here
+        img[self.first_ground_row:] = np.take(self.ground.lut, np.take(code.ravel(), flat[:n]))  # np.take: 2x []
         # Obstacles: the first one along each column's ray, drawn between its bottom and top.
-        ids = np.take(obstacle.ravel(), flat[n:])
-        hit = ids > 0
-        first = hit.argmax(axis=0)
-        k = ids[first, self.columns]  # 0 where the column sees no obstacle: an empty row range
+        ids = np.take(obstacle.ravel(), flat[n:].T)  # (column, sample along its ray): argmax runs along rows
+        first = (ids > 0).argmax(axis=1)
+        k = ids[self.columns, first]  # 0 where the column sees no obstacle: an empty row range
         dist = self.ray[first]
         # Rows whose ray passes the obstacle between its bottom and top (tan(el) = (z - h) / dist).
-        top = np.searchsorted(self.neg_tan, (CAMERA_HEIGHT - self.ob_top[k]) / dist)
-        split = np.searchsorted(self.neg_tan, (CAMERA_HEIGHT - self.ob_split[k]) / dist)
-        bottom = np.searchsorted(self.neg_tan, (CAMERA_HEIGHT - self.ob_bottom[k]) / dist)
-        fog = np.minimum((dist * self.fog_scale).astype(np.int32), FOG_LEVELS - 1)
+        top, split, bottom = np.searchsorted(self.neg_tan, (CAMERA_HEIGHT - self.ob_heights[k]) / dist[:, None]).T
         split = np.clip(split, top, bottom)
-        _paint_runs(img, top, split, self.ob_upper[k, fog])  # above the split: roofs, car bodies ...
-        _paint_runs(img, split, bottom, self.ob_lower[k, fog])
+        colours = self.ob_colours[k, :, self.ray_fog[first]]  # (column, upper | lower)
+        _paint_runs(img, np.concatenate([top, split]), np.concatenate([split, bottom]), colours.T.ravel())
         out = self.out  # reused buffer, copied by the caller if kept
         cv2.mixChannels([img.view(np.uint8).reshape(IMAGE_HEIGHT, IMAGE_WIDTH, 4)], [out], [0, 0, 1, 1, 2, 2])
         if self.glare is not None:
@@ -334,14 +337,15 @@ class Camera:
 
 
 def _paint_runs(img: np.ndarray, start: np.ndarray, stop: np.ndarray, value: np.ndarray) -> None:
-    """img[start[j]:stop[j], j] = value[j] for every column j, in one scatter."""
+    """img[start[j]:stop[j], j % width] = value[j] for every run j (runs of one column in order), in one
+    scatter."""
     length = stop - start
     total = int(length.sum())
     if total == 0:
         return
     width = img.shape[1]
-    before = np.cumsum(length) - length  # pixels painted in earlier columns
-    base = start * width + np.arange(width) - before * width
+    before = np.cumsum(length) - length  # pixels painted by earlier runs
+    base = start * width + np.arange(len(start)) % width - before * width
     flat = np.repeat(base, length) + np.arange(total) * width
     img.ravel()[flat] = np.repeat(value, length)
 
@@ -370,11 +374,12 @@ def _glare_template(cam: Camera, style: S.Style):
 
 def top_down(ground: GroundMap, x: float, y: float, yaw: float, size_m: float = 16.0, px: int = 256) -> np.ndarray:
     """A north-up map around the robot, obstacles painted, the robot drawn as its footprint."""
-    colour, _, obstacle = ground.window((x, y))
+    code, obstacle = ground.window((x, y))
     half = int(min(size_m / 2, REACH_M) / RES)
     rows = (int(y / RES) + OFFSET_PX + np.arange(-half, half)) & WRAP
     cols = (int(x / RES) + OFFSET_PX + np.arange(-half, half)) & WRAP
-    crop = colour[np.ix_(rows, cols)].view(np.uint8).reshape(2 * half, 2 * half, 4)[..., :3].copy()
+    colour = ground.lut[code[np.ix_(rows, cols)]]
+    crop = colour.view(np.uint8).reshape(2 * half, 2 * half, 4)[..., :3].copy()
     ob = obstacle[np.ix_(rows, cols)]
     if ob.any():
         tops = np.array([[0, 0, 0]] + [o.color_top for o in ground.scene.obstacles], np.uint8)

@@ -100,11 +100,13 @@ class Scene:
     def normal(self, i) -> np.ndarray:
         """Unit vector to the left of the centreline at sample i (the lawn side)."""
         h = self.heading[i]
+        if np.ndim(h) == 0:  # one sample (the common case while generating): no stacking
+            return np.array([-np.sin(h), np.cos(h)])
         return np.stack([-np.sin(h), np.cos(h)], -1)
 
     def point(self, s: float, n: float) -> np.ndarray:
         """World point at arc length s and lateral offset n (left positive)."""
-        i = int(np.clip(round(s / PATH_DS), 0, len(self.xy) - 1))
+        i = min(max(round(s / PATH_DS), 0), len(self.xy) - 1)
         return self.xy[i] + n * self.normal(i)
 
     def project(self, xy, hint: int | None = None, window: int = 80) -> tuple[int, float, float]:
@@ -286,7 +288,7 @@ def _lawn_side(scene: Scene, rng: np.random.Generator, curv: np.ndarray) -> list
                 spans.append((i0, i1))
                 if rng.random() < 0.3:  # a car parked in the driveway, nose over the sidewalk
                     depth = rng.uniform(0.25, w - MIN_GAP)
-                    c = (i0 + i1) // 2
+                    c = min((i0 + i1) // 2, len(scene.xy) - 1)  # the last lot may run past the end
                     centre = scene.xy[c] + (edge - depth + 2.2) * scene.normal(c)
                     car = Obstacle("car", tuple(centre), (4.4, 1.8), float(scene.heading[c] + np.pi / 2), 0.0,
                                    1.5, _paint(rng, [30, 30, 30], 10), _paint(rng, rng.choice(
@@ -394,7 +396,7 @@ def _shadows(scene: Scene, rng: np.random.Generator) -> None:
     """Soft blobs of shade from trees and houses across the sidewalk, and oil stains on driveways."""
     for i0, i1, far in scene.driveways:
         for _ in range(rng.integers(0, 3)):
-            i = int(rng.integers(i0, i1 + 1))
+            i = min(int(rng.integers(i0, i1 + 1)), len(scene.xy) - 1)  # a driveway may run past the end
             n = rng.uniform(scene.width / 2 + 0.8, far - 0.5)
             scene.shadows.append(_blob(rng, scene.xy[i] + n * scene.normal(i), *rng.uniform(0.2, 0.6, 2)))
     for _ in range(int(scene.length / 10 * scene.style.shadow_density)):
