@@ -92,6 +92,7 @@ class GroundMap:
         self.tiles: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         self.max_tiles = max_tiles
         self.window_key = None
+        self.window_pose = None
         w, sc = scene.width, scene
         # Lateral bands drawn as thick polylines along the centreline: (material, offset, width).
         self.bands = [
@@ -197,6 +198,9 @@ class GroundMap:
         With a heading, only the half-disc the camera sees (and the robot's own cell) is loaded.
         """
         x, y = xy
+        if (x, y, yaw) == self.window_pose:  # a step asks again for the pose the camera just saw
+            return self.win
+        self.window_pose = (x, y, yaw)
         reach = REACH_M
         if yaw is None:
             lo_x, lo_y, hi_x, hi_y = x - reach, y - reach, x + reach, y + reach

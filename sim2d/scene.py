@@ -208,7 +208,7 @@ def _centreline(rng: np.random.Generator, length: float) -> tuple[np.ndarray, np
 
     The overall heading stays within +-90 deg of the start so the sidewalk never loops onto itself.
     """
-    xy, headings = [np.zeros(2)], [0.0]
+    xy, headings = [np.zeros((1, 2))], [np.zeros(1)]
     pos, h, s = np.zeros(2), 0.0, 0.0
     while s < length:
         kind = rng.choice(["straight", "curve", "sharp"], p=[0.5, 0.3, 0.2])
@@ -226,15 +226,17 @@ def _centreline(rng: np.random.Generator, length: float) -> tuple[np.ndarray, np
             radius = max(radius, 10.0)
             run = abs(turn) * radius
         steps = max(1, int(round(run / PATH_DS)))
-        for _ in range(steps):
-            dh = turn / steps
-            h_mid = h + dh / 2
-            pos = pos + PATH_DS * np.array([np.cos(h_mid), np.sin(h_mid)])
-            h += dh
-            xy.append(pos)
-            headings.append(h)
+        dh = turn / steps
+        # A segment at once; cumsum adds in sequence, so these are the numbers of a step-by-step loop.
+        before = np.cumsum(np.concatenate([[h], np.full(steps - 1, dh)]))  # heading at each step's start
+        h_mid = before + dh / 2
+        moves = PATH_DS * np.stack([np.cos(h_mid), np.sin(h_mid)], 1)
+        seg = np.cumsum(np.concatenate([pos[None], moves]), axis=0)[1:]
+        xy.append(seg)
+        headings.append(before + dh)
+        pos, h = seg[-1], float(before[-1] + dh)
         s += steps * PATH_DS
-    return np.array(xy), np.array(headings)
+    return np.concatenate(xy), np.concatenate(headings)
 
 
 def _paint(rng, base, jitter=18):
@@ -243,10 +245,11 @@ def _paint(rng, base, jitter=18):
 
 def _clear_of_path(scene: Scene, obstacle: Obstacle, clearance: float, exclude: slice | None = None) -> bool:
     """True if the footprint stays `clearance` metres beyond the sidewalk edge everywhere."""
-    d = np.linalg.norm(scene.xy - np.asarray(obstacle.center), axis=1)
+    rel = scene.xy - np.asarray(obstacle.center)
+    d2 = rel[:, 0] * rel[:, 0] + rel[:, 1] * rel[:, 1]  # the squared norm, as np.linalg.norm sums it
     if exclude is not None:
-        d[exclude] = np.inf
-    return bool(d.min() - obstacle.radius_bound() >= scene.width / 2 + clearance)
+        d2[exclude] = np.inf
+    return bool(np.sqrt(d2.min()) - obstacle.radius_bound() >= scene.width / 2 + clearance)  # sqrt is monotonic
 
 
 def _straight_enough(curv: np.ndarray, i: int, half: int, limit: float = 0.04) -> bool:
