@@ -265,7 +265,6 @@ class Camera:
         ground_dist = CAMERA_HEIGHT / np.tan(-below)  # per row, flat ground
         self.neg_tan = -np.tan(self.elevation)  # increasing down the image, for searchsorted
         self.columns = np.arange(IMAGE_WIDTH)
-        self.out = np.empty((IMAGE_HEIGHT, IMAGE_WIDTH, 3), np.uint8)
         near = ground_dist <= VIEW_M
         self.first_ground_row = self.horizon + int(np.argmax(near))
         self.ground_dist = ground_dist[near].astype(np.float32)
@@ -316,19 +315,20 @@ class Camera:
         split = np.clip(split, top, bottom)
         colours = self.ob_colours[k, :, self.ray_fog[first]]  # (column, upper | lower)
         _paint_runs(img, np.concatenate([top, split]), np.concatenate([split, bottom]), colours.T.ravel())
-        out = self.out  # reused buffer, copied by the caller if kept
+        # A fresh array every time: callers keep frames (the recorder buffers them for seconds).
+        out = np.empty((IMAGE_HEIGHT, IMAGE_WIDTH, 3), np.uint8)
         cv2.mixChannels([img.view(np.uint8).reshape(IMAGE_HEIGHT, IMAGE_WIDTH, 4)], [out], [0, 0, 1, 1, 2, 2])
         if self.glare is not None:
-            return self._add_glare(out, yaw)
-        return out.copy()
+            self._add_glare(out, yaw)
+        return out
 
-    def _add_glare(self, img: np.ndarray, yaw: float) -> np.ndarray:
+    def _add_glare(self, img: np.ndarray, yaw: float) -> None:
+        """The sun's bloom added to img in place, where the sun is in view."""
         rel = (self.ground.scene.style.sun_azimuth - yaw + np.pi) % (2 * np.pi) - np.pi
         centre = IMAGE_WIDTH / 2 - 0.5 - rel / self.step  # sun column, may lie outside the image
         start = int(round(IMAGE_WIDTH - centre))
-        if not 0 <= start <= self.glare.shape[1] - IMAGE_WIDTH:
-            return img
-        return cv2.add(img, self.glare[:, start: start + IMAGE_WIDTH])
+        if 0 <= start <= self.glare.shape[1] - IMAGE_WIDTH:
+            cv2.add(img, self.glare[:, start: start + IMAGE_WIDTH], dst=img)
 
     def project(self, points_robot: np.ndarray) -> np.ndarray:
         """Ground points in the robot frame (N, 2) -> pixel (u, v), for drawing planned paths."""

@@ -182,3 +182,20 @@ def test_ctrl_c_keeps_every_finished_episode(tmp_path):
     ds = _lerobot(root)
     assert ds.meta.total_episodes >= saved
     assert not (root.parent / f".{root.name}.staging").exists()
+
+
+def test_every_recorded_image_is_the_one_the_robot_saw(tmp_path):
+    # Scene 8 has sun glare with the sun behind the robot at the start: the camera once returned its
+    # shared buffer there, so every frame the recorder held pointed at the latest render.
+    from sim2d import SidewalkEnv
+
+    root = tmp_path / "glare"
+    assert collect.main(["--sim", "--policy", "straight", "--km", "0.05", "--out", str(root), "--seed", "8"]) == 0
+    frames = load([root])
+    env = SidewalkEnv()
+    image, _ = env.reset(seed=8)
+    assert env.scene.style.glare > 0
+    seen = [image]
+    for _ in range(len(frames) - 1):
+        seen.append(env.step([0.0])[0])
+    np.testing.assert_array_equal(frames.image, np.stack(seen))
