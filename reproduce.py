@@ -21,7 +21,7 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -143,11 +143,16 @@ def main(argv=None) -> int:
     scale.add_argument("--quick", action="store_true", help="small scale, under 10 minutes")
     scale.add_argument("--tiny", action="store_true", help="the tests' scale: every artefact, in about a minute")
     p.add_argument("--fresh", action="store_true", help="redo every stage, even where its output exists")
+    p.add_argument("--seeds", type=int, help="training seeds (default: the scale's, 3 at the paper's)")
     p.add_argument("--name", help="output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     p.add_argument("--root", default=".", help="directory under which data/, runs/, results/ are written")
     args = p.parse_args(argv)
     which = "tiny" if args.tiny else "quick" if args.quick else "paper"
     s = SCALES[which]
+    if args.seeds is not None:
+        if args.seeds < 1:
+            p.error("--seeds must be >= 1")
+        s = replace(s, seeds=args.seeds)
     name = args.name or {"paper": "repro", "quick": "repro_quick", "tiny": "repro_tiny"}[which]
     root = Path(args.root)
     data, runs, out = root / "data" / name, root / "runs" / name, root / "results" / name
