@@ -24,11 +24,11 @@ def test_scene_is_deterministic_per_seed():
     assert not np.array_equal(a.xy[: len(c.xy)], c.xy[: len(a.xy)]) or a.width != c.width
 
 
-
 def test_a_lot_that_runs_past_the_scene_end_still_generates():
     # Seed 134's last driveway ends beyond the last centreline sample (an IndexError once).
     sc = generate(134)
     assert max(i1 for _, i1, _ in sc.driveways) >= len(sc.xy) and sc.shadows
+
 
 def test_generated_scene_has_the_parts_of_a_sidewalk():
     sc = generate(3, 1000)
