@@ -46,11 +46,14 @@ def main() -> None:
     p.add_argument("--samples", type=int, default=8192, help="N")
     p.add_argument("--repeats", type=int, default=50, help="timed planning steps")
     p.add_argument("--chunk", type=int, default=PlannerConfig.chunk, help="samples per rollout chunk")
+    p.add_argument("--no-fused-kernels", dest="fused", action="store_false",
+                   help="time the PyTorch-only rollout as the planner (both rollouts are printed anyway)")
     args = p.parse_args()
     print(describe("torch", "numpy"), f"; torch threads {torch.get_num_threads()}")
     torch.manual_seed(0)
     model = DisengagementModel(ModelConfig(encoder=args.encoder)).eval()
-    planner = Planner(model, PlannerConfig(num_samples=args.samples, chunk=args.chunk))
+    planner = Planner(model, PlannerConfig(num_samples=args.samples, chunk=args.chunk, fused=args.fused))
+    other = Planner(model, PlannerConfig(num_samples=args.samples, chunk=args.chunk, fused=not args.fused))
     rng = np.random.default_rng(0)
     obs = Observation(rng.integers(0, 255, (96, 192, 3), dtype=np.uint8), True, False, 0, np.zeros(3), 0.0)
 
@@ -59,6 +62,7 @@ def main() -> None:
         h0, c0 = model.initial_state(torch.from_numpy(obs.image)[None])
         actions = planner.sample(planner.mean, planner.noise())
         rollout_ms = median_ms(lambda: planner.rollout(h0, c0, actions, planner.config.chunk), args.repeats)
+        other_ms = median_ms(lambda: other.rollout(h0, c0, actions, planner.config.chunk), args.repeats)
         encode_ms = median_ms(lambda: model.initial_state(torch.from_numpy(obs.image)[None]), args.repeats)
     n, h, hid, emb = args.samples, model.config.horizon, model.config.lstm, model.config.action_embedding
     flops = 2 * n * h * ((emb + hid) * 4 * hid + (1 * emb + emb * emb) + (hid * model.config.head + model.config.head))
@@ -69,7 +73,10 @@ def main() -> None:
 
     print(f"planning step (N = {n}, H = {h}, {args.encoder}, image encoding included): median {step_ms:.1f} ms "
           f"= {1e3 / step_ms:.0f} Hz -- target <= 20 ms: {'MET' if step_ms <= 20 else 'NOT MET'}")
-    print(f"  of which: image encoding {encode_ms:.2f} ms, rollout {rollout_ms:.1f} ms")
+    kind = {True: "fused C kernels (land/kernels.py)", False: "PyTorch ops only"}
+    print(f"  of which: image encoding {encode_ms:.2f} ms, rollout {rollout_ms:.1f} ms "
+          f"({kind[planner.rollout.kernels is not None]}; {kind[other.rollout.kernels is not None]}: "
+          f"{other_ms:.1f} ms)")
     print(f"LSTM rollout: {flops / 1e9:.2f} GFLOP in {rollout_ms:.1f} ms = {rollout_gflops:.0f} GFLOP/s; "
           f"float32 matmul 2048^3: {matmul_gflops:.0f} GFLOP/s; ratio {rollout_gflops / matmul_gflops:.2f} -- "
           f"target >= 0.5: {'MET' if rollout_gflops >= matmul_gflops / 2 else 'NOT MET'}")

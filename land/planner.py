@@ -10,7 +10,8 @@
     execute   m_new[0] (MPC), keep m_new as the next warm start
 
 The image is encoded once per step and the LSTM state is broadcast over the N samples; the rollout
-runs in chunks that fit the CPU's cache (the same weights and the same numbers as model.rollout).
+runs in chunks that fit the CPU's cache, with its cell and head in fused C kernels where a compiler
+can build them (the same weights and, to float rounding, the same numbers as model.rollout).
 """
 
 from dataclasses import dataclass
@@ -18,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from . import kernels
 from .model import DisengagementModel
 from .spec import STEP_M, TURN_LIMIT
 
@@ -32,6 +34,7 @@ class PlannerConfig:
     goal: float = 0.0  # g, the desired heading change
     code_cost: bool = False  # the original code's cost: 0.5^h weights (sum H), + 0.05 a^2, mean over h
     chunk: int = 2048  # samples per rollout chunk (cache-sized)
+    fused: bool = True  # the rollout's elementwise work in fused C kernels (land/kernels.py) where they build
     seed: int = 0
 
 
@@ -47,13 +50,16 @@ def add_arguments(parser) -> None:
     g.add_argument("--goal", type=float, default=cfg.goal, help="goal heading change g (rad)")
     g.add_argument("--code-cost", action="store_true",
                    help="the original code's cost: 0.5^h weights, + 0.05 a^2, mean over the horizon")
+    g.add_argument("--no-fused-kernels", dest="fused", action="store_false",
+                   help="run the rollout in PyTorch ops only, not the fused C kernels of land/kernels.py")
 
 
 def config_of(args, seed: int = 0) -> "PlannerConfig":
     if args.num_samples < 1:
         raise ValueError("--num-samples must be positive")
     return PlannerConfig(num_samples=args.num_samples, sigma=args.sigma, beta=args.beta, gamma=args.gamma,
-                         alpha=args.alpha, goal=args.goal, code_cost=args.code_cost, seed=seed)
+                         alpha=args.alpha, goal=args.goal, code_cost=args.code_cost, fused=args.fused,
+                         seed=seed)
 
 
 class FastRollout:
@@ -62,10 +68,13 @@ class FastRollout:
     Every LSTM step is one matmul, [x_k | h_(k-1) | 1] @ [W_ih; W_hh; b]. All intermediate tensors
     live in buffers allocated once per chunk size and are written with out=: a fresh multi-megabyte
     tensor costs more in page faults than the arithmetic that fills it. A step's h goes straight into
-    the next step's input row, and the output head reads every step's h from there.
+    the next step's input row, and the output head reads every step's h from there. The cell update
+    and the output head run in fused C kernels (land/kernels.py), one pass over memory each where
+    PyTorch makes six and four; with fused=False, or where they cannot be built, in PyTorch ops.
     """
 
-    def __init__(self, model: DisengagementModel):
+    def __init__(self, model: DisengagementModel, fused: bool = True):
+        self.kernels = kernels.load() if fused else None  # None: the same arithmetic in PyTorch ops
         lstm, embed, head = model.lstm, model.action_embedding, model.output_head
         hidden = lstm.hidden_size
         # Gates reordered (i, f, o | g) so one sigmoid covers three of them.
@@ -97,34 +106,55 @@ class FastRollout:
                 logits=torch.empty(horizon * rows, 1))
         return self.workspaces[key]
 
+    def embed(self, scaled: torch.Tensor, w: dict) -> None:
+        """Scaled actions (H, rows) -> the action embedding, into x_k of every inputs row."""
+        e, inputs = self.embedding, w["inputs"]
+        torch.addcmul(self.embed1[1], scaled[..., None], self.embed1[0], out=w["embed1"]).relu_()
+        torch.addmm(self.embed2[1], w["embed1"].view(-1, e), self.embed2[0], out=w["embed2"])
+        torch.clamp_min(w["embed2"].view(*scaled.shape, e), 0.0, out=inputs[: len(scaled), :, :e])
+
+    def cell(self, gates: torch.Tensor, c: torch.Tensor, h_out: torch.Tensor, w: dict) -> None:
+        """c = sigmoid(f) c + sigmoid(i) tanh(g); h = sigmoid(o) tanh(c), h written into h_out."""
+        hd = self.hidden
+        if self.kernels is not None:
+            self.kernels.lstm_cell(gates.data_ptr(), c.data_ptr(), h_out.data_ptr(), len(c), hd, h_out.stride(0))
+            return
+        gates[:, : 3 * hd].sigmoid_()
+        gates[:, 3 * hd:].tanh_()
+        c.mul_(gates[:, hd: 2 * hd]).addcmul_(gates[:, :hd], gates[:, 3 * hd:])
+        torch.tanh(c, out=w["tanh_c"])
+        torch.mul(w["tanh_c"], gates[:, 2 * hd: 3 * hd], out=h_out)
+
     @torch.inference_mode()
     def __call__(self, h0: torch.Tensor, c0: torch.Tensor, actions: torch.Tensor, chunk: int) -> torch.Tensor:
         """(h0, c0) of shape (1, hidden), actions (N, H) -> logits (N, H)."""
         e, hd = self.embedding, self.hidden
         n, horizon = actions.shape
-        scaled = (actions / TURN_LIMIT).t().unsqueeze(-1)  # (H, N, 1), step-major; a / 0.5 as the original
+        scaled = (actions / TURN_LIMIT).t().contiguous()  # (H, N), step-major; a / 0.5 as the original
         logits = torch.empty(horizon, n)
         for s in range(0, n, chunk):
             rows = min(chunk, n - s)
             w = self.workspace(rows, horizon)
             inputs, gates, c = w["inputs"], w["gates"], w["c"]
-            torch.addcmul(self.embed1[1], scaled[:, s: s + rows], self.embed1[0], out=w["embed1"]).relu_()
-            torch.addmm(self.embed2[1], w["embed1"].view(-1, e), self.embed2[0], out=w["embed2"])
-            torch.clamp_min(w["embed2"].view(horizon, rows, e), 0.0, out=inputs[:horizon, :, :e])
+            self.embed(scaled[:, s: s + rows], w)
             inputs[0, :, e: e + hd] = h0
             c.copy_(c0.expand(rows, -1))
             for k in range(horizon):
                 torch.mm(inputs[k], self.lstm_weight, out=gates)
-                gates[:, : 3 * hd].sigmoid_()
-                gates[:, 3 * hd:].tanh_()
-                c.mul_(gates[:, hd: 2 * hd]).addcmul_(gates[:, :hd], gates[:, 3 * hd:])
-                torch.tanh(c, out=w["tanh_c"])
-                torch.mul(w["tanh_c"], gates[:, 2 * hd: 3 * hd], out=inputs[k + 1, :, e: e + hd])
-            h = inputs[1:, :, e: e + hd].reshape(horizon * rows, hd)  # a strided view, no copy
-            torch.addmm(self.head1[1], h, self.head1[0], out=w["head1"]).relu_()
-            torch.addmm(self.head2[1], w["head1"], self.head2[0], out=w["logits"])
-            logits[:, s: s + rows] = w["logits"].view(horizon, rows)
+                self.cell(gates, c, inputs[k + 1, :, e: e + hd], w)
+            self.head(inputs[1:, :, e: e + hd], logits[:, s: s + rows], w)
         return logits.t()
+
+    def head(self, h: torch.Tensor, logits: torch.Tensor, w: dict) -> None:
+        """Every step's h (H, rows, hidden), a strided view of the inputs -> logits (H, rows)."""
+        horizon, rows, hd = h.shape
+        if self.kernels is not None and len(self.head1[1]) <= kernels.MAX_HEAD:
+            self.kernels.output_head(h.data_ptr(), h.stride(1), logits.data_ptr(), logits.stride(0), horizon, rows,
+                                     hd, len(self.head1[1]), *(t.data_ptr() for t in self.head1 + self.head2))
+            return
+        torch.addmm(self.head1[1], h.reshape(horizon * rows, hd), self.head1[0], out=w["head1"]).relu_()
+        torch.addmm(self.head2[1], w["head1"], self.head2[0], out=w["logits"])
+        logits.copy_(w["logits"].view(horizon, rows))
 
 
 class Planner:
@@ -133,7 +163,7 @@ class Planner:
     def __init__(self, model: DisengagementModel, config: PlannerConfig = PlannerConfig()):
         self.model, self.config = model.eval(), config
         self.horizon = model.config.horizon
-        self.rollout = FastRollout(model)
+        self.rollout = FastRollout(model, config.fused)
         self.generator = torch.Generator().manual_seed(config.seed)
         h = np.arange(self.horizon)
         weights = 0.5**h * self.horizon / (0.5**h).sum() if config.code_cost else np.ones(self.horizon)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from land import kernels
 from land.model import DisengagementModel, ModelConfig
 from land.planner import Planner, PlannerConfig, paths_of
 from land.robot import Observation
@@ -48,14 +49,58 @@ def test_cost_is_eq_2(model):
     assert float(p.cost(prob, actions)) == pytest.approx(1.16)
 
 
-def test_fast_rollout_equals_the_model(model):
-    p = Planner(model, PlannerConfig(chunk=7))
+def _fused_kernels():
+    if kernels.load() is None:
+        pytest.skip("no C compiler with OpenMP here: the fused kernels cannot be built")
+    return kernels.load()
+
+
+@pytest.mark.parametrize("fused", [True, False], ids=["fused-kernels", "pytorch-ops"])
+@pytest.mark.parametrize("sizes", [{}, {"lstm": 24, "head": 12, "action_embedding": 8}], ids=["paper", "odd"])
+def test_fast_rollout_equals_the_model(fused, sizes):
+    if fused:
+        _fused_kernels()
+    torch.manual_seed(1)
+    m = DisengagementModel(ModelConfig(**sizes)).eval()
+    with torch.no_grad():  # larger LSTM weights drive the gates into saturation, where approximations fail
+        for p in m.lstm.parameters():
+            p.mul_(4)
+    planner = Planner(m, PlannerConfig(chunk=7, fused=fused))
+    assert (planner.rollout.kernels is not None) == fused
     image = torch.randint(0, 255, (1, 96, 192, 3), dtype=torch.uint8)
     actions = torch.rand(50, 4) - 0.5
     with torch.inference_mode():
-        h0, c0 = model.initial_state(image)
-        np.testing.assert_allclose(p.rollout(h0, c0, actions, 7).numpy(), model.rollout(h0, c0, actions).numpy(),
+        h0, c0 = m.initial_state(image)
+        np.testing.assert_allclose(planner.rollout(h0, c0, actions, 7).numpy(), m.rollout(h0, c0, actions).numpy(),
                                    atol=1e-5)
+
+
+def test_fused_cell_is_the_lstm_cell_over_the_whole_range():
+    lib = _fused_kernels()
+    rows, hidden, stride = 64, 16, 20  # h written with a row stride, as into the planner's input rows
+    gates = torch.randn(rows, 4 * hidden) * 6
+    gates[:4], gates[4:8] = 90.0, -90.0  # saturated both ways
+    c0 = torch.randn(rows, hidden) * 3
+    c, h = c0.clone(), torch.full((rows, stride), 7.0)
+    lib.lstm_cell(gates.data_ptr(), c.data_ptr(), h.data_ptr(), rows, hidden, stride)
+    i, f, o, g = gates.sigmoid().split(hidden, 1)[:3] + (gates[:, 3 * hidden:].tanh(),)  # order (i, f, o | g)
+    c_ref = f * c0 + i * g
+    np.testing.assert_allclose(c.numpy(), c_ref.numpy(), rtol=2e-6, atol=2e-6)
+    np.testing.assert_allclose(h[:, :hidden].numpy(), (o * c_ref.tanh()).numpy(), atol=2e-6)
+    assert (h[:, hidden:] == 7.0).all()  # nothing written past each row's h
+
+
+def test_without_a_compiler_the_planner_falls_back_to_pytorch(model, monkeypatch, tmp_path):
+    monkeypatch.setenv("CC", "/bin/false")  # a "compiler" that fails every build
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    with pytest.warns(UserWarning, match="PyTorch ops"):
+        assert kernels.load.__wrapped__() is None
+    monkeypatch.setattr(kernels, "load", kernels.load.__wrapped__)
+    with pytest.warns(UserWarning):
+        planner = Planner(model, PlannerConfig(num_samples=64))
+    assert planner.rollout.kernels is None
+    obs = Observation(np.zeros((96, 192, 3), np.uint8), True, False, 0, np.zeros(3), 0.0)
+    assert abs(planner(obs)) <= 0.5
 
 
 def test_the_planner_steers_away_from_what_the_model_predicts_disengages(model):

@@ -1,0 +1,76 @@
+"""The planner's fused C kernels (rollout_kernels.c): compiled once per machine, loaded with ctypes.
+
+The build is cached under ~/.cache/land (or $XDG_CACHE_HOME/land), keyed by the source, the compiler
+and the CPU, since it is compiled for this CPU (-march=native). It needs OpenMP, which it then shares
+with PyTorch (import torch first: its libgomp.so.1 is the one the library binds to). Where no C
+compiler with OpenMP works (Windows, Apple clang), `load()` returns None with one warning and the
+planner runs the same arithmetic in PyTorch ops.
+"""
+
+import ctypes
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import warnings
+from functools import cache
+from pathlib import Path
+
+import torch  # noqa: F401  (loaded first, so the kernels bind to its libgomp.so.1)
+
+SOURCE = Path(__file__).with_name("rollout_kernels.c")
+COMMON = ["-O3", "-shared", "-fPIC", "-fopenmp"]
+TUNED = ["-march=native", "-mprefer-vector-width=512"]  # tried first; x86 compilers only know the second
+MAX_HEAD = 64  # rollout_kernels.c's MAX_MID: the widest output head the fused kernel takes
+
+_P, _L = ctypes.c_void_p, ctypes.c_long
+SIGNATURES = {
+    "lstm_cell": [_P, _P, _P, _L, _L, _L],
+    "output_head": [_P, _L, _P, _L, _L, _L, _L, _L, _P, _P, _P, _P],
+}
+
+
+def _cpu() -> str:
+    try:  # the CPU's model and flags: a build for one CPU may not run on another sharing this home
+        return "".join(line for line in Path("/proc/cpuinfo").read_text().splitlines()[:30]
+                       if line.startswith(("model name", "flags")))
+    except OSError:
+        return platform.processor()
+
+
+def _build(compiler: str, target: Path) -> bool:
+    for flags in (COMMON + TUNED, COMMON):
+        with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+            out = Path(tmp) / target.name
+            if subprocess.run([compiler, *flags, str(SOURCE), "-o", str(out)], capture_output=True).returncode == 0:
+                os.replace(out, target)  # atomic: a concurrent build never sees half a library
+                return True
+    return False
+
+
+def _fallback(why: str) -> None:
+    warnings.warn(f"{why}: the planner runs its rollout in PyTorch ops (slower)", stacklevel=3)
+
+
+@cache
+def load() -> ctypes.CDLL | None:
+    """The compiled kernels, or None (with one warning) where they cannot be built."""
+    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+    if compiler is None:
+        return _fallback("no C compiler found")
+    try:
+        version = subprocess.run([compiler, "--version"], capture_output=True, text=True).stdout
+        key = hashlib.sha256("\n".join([SOURCE.read_text(), *COMMON, *TUNED, version, _cpu()]).encode())
+        cache_dir = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "land"
+        cache_dir.mkdir(parents=True, exist_ok=True)
+        library = cache_dir / f"rollout_kernels-{key.hexdigest()[:16]}.so"
+        if not library.exists() and not _build(compiler, library):
+            return _fallback(f"{compiler} could not build {SOURCE.name} with OpenMP")
+        lib = ctypes.CDLL(str(library))
+    except OSError as e:
+        return _fallback(f"the fused kernels could not be built or loaded ({e})")
+    for name, argtypes in SIGNATURES.items():
+        getattr(lib, name).argtypes, getattr(lib, name).restype = argtypes, None
+    return lib

@@ -1,0 +1,122 @@
+/* Two stages of the planner's LSTM rollout (land/planner.py: FastRollout), each fused into one pass.
+ *
+ * PyTorch runs each elementwise op as its own pass over memory: an LSTM cell is six passes over the
+ * gates, and at these sizes its eager sigmoid/tanh cost nearly as much as the matmul that feeds it.
+ * Here the cell update is one pass, and so is the output head on every step's h. The matmuls of the
+ * gates and of the action embedding stay with PyTorch (MKL). Built and loaded by land/kernels.py;
+ * where it cannot be built, the planner runs the same arithmetic in PyTorch ops.
+ *
+ * Layouts (row-major float32; "rows" are sampled action sequences, a chunk of N):
+ *   inputs  (H + 1, rows, width = E + hidden + 1): row k is [x_k | h_(k-1) | 1], the input of step k's
+ *           matmul with [W_ih; W_hh; b]
+ *   gates   (rows, 4 hidden), ordered (i, f, o | g)
+ *   c       (rows, hidden)
+ * OpenMP splits the rows. Loaded after PyTorch, the library's libgomp.so.1 is PyTorch's own, so these
+ * are PyTorch's threads (torch.set_num_threads applies).
+ */
+
+#define INLINE static inline __attribute__((always_inline))
+
+/* tanh(x) = num / den, a [13/6] rational function of x clamped where float tanh is +-1: the
+ * approximation of Eigen's generic_fast_tanh_float (max error a few float ulps). No libm call, so it
+ * vectorises, and as a fraction the cell below needs two divisions where five functions need five. */
+INLINE void tanh_fraction(float x, float *num, float *den) {
+  const float bound = 7.90531110763549805f;
+  x = x > bound ? bound : (x < -bound ? -bound : x);
+  const float x2 = x * x;
+  float p = -2.76076847742355e-16f;
+  p = p * x2 + 2.00018790482477e-13f;
+  p = p * x2 - 8.60467152213735e-11f;
+  p = p * x2 + 5.12229709037114e-08f;
+  p = p * x2 + 1.48572235717979e-05f;
+  p = p * x2 + 6.37261928875436e-04f;
+  p = p * x2 + 4.89352455891786e-03f;
+  float q = 1.19825839466702e-06f;
+  q = q * x2 + 1.18534705686654e-04f;
+  q = q * x2 + 2.26843463243900e-03f;
+  q = q * x2 + 4.89352518554385e-03f;
+  *num = x * p;
+  *den = q;  /* in [4.9e-3, 0.9]: products of three stay far from float under/overflow */
+}
+
+/* sigmoid(x) = (1 + tanh(x / 2)) / 2 = num / den */
+INLINE void sigmoid_fraction(float x, float *num, float *den) {
+  float p, q;
+  tanh_fraction(0.5f * x, &p, &q);
+  *num = q + p;
+  *den = 2.0f * q;
+}
+
+INLINE float relu(float x) { return x > 0.0f ? x : 0.0f; }
+
+/* One LSTM cell update from a step's gate pre-activations:
+ *   c = sigmoid(f) c + sigmoid(i) tanh(g);   h = sigmoid(o) tanh(c),
+ * h written to h_out with row stride h_stride (into the next step's inputs rows). */
+void lstm_cell(const float *restrict gates, float *restrict c, float *restrict h_out, long rows, long hidden,
+               long h_stride) {
+#pragma omp parallel for schedule(static)
+  for (long r = 0; r < rows; r++) {
+    const float *g = gates + r * 4 * hidden;
+    float *cr = c + r * hidden, *hr = h_out + r * h_stride;
+#pragma omp simd
+    for (long j = 0; j < hidden; j++) {
+      float ni, di, nf, df, no, dn, ng, dg, nt, dt;  /* each function as numerator / denominator */
+      sigmoid_fraction(g[j], &ni, &di);
+      sigmoid_fraction(g[hidden + j], &nf, &df);
+      sigmoid_fraction(g[2 * hidden + j], &no, &dn);
+      tanh_fraction(g[3 * hidden + j], &ng, &dg);
+      /* c = nf/df c + ni/di ng/dg over one common denominator */
+      const float cn = (nf * cr[j] * di * dg + ni * ng * df) / (df * di * dg);
+      tanh_fraction(cn, &nt, &dt);
+      cr[j] = cn;
+      hr[j] = no * nt / (dn * dt);
+    }
+  }
+}
+
+/* The output head Dense(hidden -> mid) ReLU Dense(mid -> 1) for up to ROWS rows h[0..n), as
+ * logit = w2 . ReLU(w1t^T h + b1) + b2 with w1t: (hidden, mid). ROWS rows at once keep ROWS
+ * independent accumulator chains in flight (one row alone waits on each FMA's latency). The
+ * accumulators have a fixed size (a variable-length array defeats the vectoriser): mid <= MAX_MID,
+ * which land/kernels.py checks. */
+#define ROWS 8
+#define MAX_MID 64
+INLINE void head_rows(const float *const *h, long n, float *logits, long hidden, long mid,
+                      const float *restrict w1t, const float *restrict b1, const float *restrict w2, float b2) {
+  float acc[ROWS][MAX_MID];
+  for (long l = 0; l < ROWS; l++)
+#pragma omp simd
+    for (long j = 0; j < mid; j++) acc[l][j] = b1[j];
+  for (long i = 0; i < hidden; i++)
+    for (long l = 0; l < ROWS; l++) {
+      const float x = h[l][i];
+#pragma omp simd
+      for (long j = 0; j < mid; j++) acc[l][j] += x * w1t[i * mid + j];
+    }
+  for (long l = 0; l < n; l++) {
+    float logit = b2;
+#pragma omp simd reduction(+ : logit)
+    for (long j = 0; j < mid; j++) logit += relu(acc[l][j]) * w2[j];
+    logits[l] = logit;
+  }
+}
+
+/* The output head on every step's h: the h of step k and row r at h[(k * rows + r) * h_stride] (the
+ * inputs rows); logits (H, rows) with row stride logit_stride; w2: (mid); b2: (1). */
+void output_head(const float *restrict h, long h_stride, float *restrict logits, long logit_stride,
+                 long horizon, long rows, long hidden, long mid, const float *restrict w1t,
+                 const float *restrict b1, const float *restrict w2, const float *restrict b2) {
+  const long blocks = (rows + ROWS - 1) / ROWS;
+#pragma omp parallel for collapse(2) schedule(static)
+  for (long k = 0; k < horizon; k++)
+    for (long b = 0; b < blocks; b++) {
+      const long r = b * ROWS, n = rows - r < ROWS ? rows - r : ROWS;
+      const float *hs[ROWS];
+      for (long l = 0; l < ROWS; l++) hs[l] = h + (k * rows + r + (l < n ? l : 0)) * h_stride;
+      float *out = logits + k * logit_stride + r;
+      if (hidden == 64 && mid == 32)
+        head_rows(hs, n, out, 64, 32, w1t, b1, w2, b2[0]);
+      else
+        head_rows(hs, n, out, hidden, mid, w1t, b1, w2, b2[0]);
+    }
+}
