@@ -23,11 +23,12 @@ import torch  # noqa: F401  (loaded first, so the kernels bind to its libgomp.so
 SOURCE = Path(__file__).with_name("rollout_kernels.c")
 COMMON = ["-O3", "-shared", "-fPIC", "-fopenmp"]
 TUNED = ["-march=native", "-mprefer-vector-width=512"]  # tried first; x86 compilers only know the second
-MAX_HEAD = 64  # rollout_kernels.c's MAX_MID: the widest output head the fused kernel takes
+MAX_WIDTH = 64  # rollout_kernels.c's MAX_EMBEDDING and MAX_MID: the widest layers its kernels take
 
 _P, _L = ctypes.c_void_p, ctypes.c_long
 SIGNATURES = {
-    "lstm_cell": [_P, _P, _P, _L, _L, _L],
+    "embed_actions": [_P, _L, _P, _L, _L, _L, _L, _P, _P, _P, _P],
+    "lstm_cell": [_P, _P, _L, _P, _P, _L, _L, _L],
     "output_head": [_P, _L, _P, _L, _L, _L, _L, _L, _P, _P, _P, _P],
 }
 

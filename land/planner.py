@@ -109,16 +109,25 @@ class FastRollout:
     def embed(self, scaled: torch.Tensor, w: dict) -> None:
         """Scaled actions (H, rows) -> the action embedding, into x_k of every inputs row."""
         e, inputs = self.embedding, w["inputs"]
+        if self.kernels is not None and e <= kernels.MAX_WIDTH:
+            horizon, rows = scaled.shape
+            self.kernels.embed_actions(scaled.data_ptr(), scaled.stride(0), inputs.data_ptr(), horizon, rows,
+                                       inputs.shape[-1], e, *(t.data_ptr() for t in self.embed1 + self.embed2))
+            return
         torch.addcmul(self.embed1[1], scaled[..., None], self.embed1[0], out=w["embed1"]).relu_()
         torch.addmm(self.embed2[1], w["embed1"].view(-1, e), self.embed2[0], out=w["embed2"])
         torch.clamp_min(w["embed2"].view(*scaled.shape, e), 0.0, out=inputs[: len(scaled), :, :e])
 
-    def cell(self, gates: torch.Tensor, c: torch.Tensor, h_out: torch.Tensor, w: dict) -> None:
-        """c = sigmoid(f) c + sigmoid(i) tanh(g); h = sigmoid(o) tanh(c), h written into h_out."""
+    def cell(self, gates: torch.Tensor, c_prev: torch.Tensor, c: torch.Tensor, h_out: torch.Tensor, w: dict) -> None:
+        """c = sigmoid(f) c_prev + sigmoid(i) tanh(g); h = sigmoid(o) tanh(c), h written into h_out.
+        c_prev is c itself, or at the first step the initial state broadcast over the rows (stride 0)."""
         hd = self.hidden
         if self.kernels is not None:
-            self.kernels.lstm_cell(gates.data_ptr(), c.data_ptr(), h_out.data_ptr(), len(c), hd, h_out.stride(0))
+            self.kernels.lstm_cell(gates.data_ptr(), c_prev.data_ptr(), c_prev.stride(0), c.data_ptr(),
+                                   h_out.data_ptr(), len(c), hd, h_out.stride(0))
             return
+        if c_prev is not c:
+            c.copy_(c_prev)
         gates[:, : 3 * hd].sigmoid_()
         gates[:, 3 * hd:].tanh_()
         c.mul_(gates[:, hd: 2 * hd]).addcmul_(gates[:, :hd], gates[:, 3 * hd:])
@@ -132,23 +141,25 @@ class FastRollout:
         n, horizon = actions.shape
         scaled = (actions / TURN_LIMIT).t().contiguous()  # (H, N), step-major; a / 0.5 as the original
         logits = torch.empty(horizon, n)
+        has_h0 = set()  # workspaces whose first input rows hold h0 (no step writes them)
         for s in range(0, n, chunk):
             rows = min(chunk, n - s)
             w = self.workspace(rows, horizon)
             inputs, gates, c = w["inputs"], w["gates"], w["c"]
             self.embed(scaled[:, s: s + rows], w)
-            inputs[0, :, e: e + hd] = h0
-            c.copy_(c0.expand(rows, -1))
+            if rows not in has_h0:
+                inputs[0, :, e: e + hd] = h0
+                has_h0.add(rows)
             for k in range(horizon):
                 torch.mm(inputs[k], self.lstm_weight, out=gates)
-                self.cell(gates, c, inputs[k + 1, :, e: e + hd], w)
+                self.cell(gates, c0.expand(rows, -1) if k == 0 else c, c, inputs[k + 1, :, e: e + hd], w)
             self.head(inputs[1:, :, e: e + hd], logits[:, s: s + rows], w)
         return logits.t()
 
     def head(self, h: torch.Tensor, logits: torch.Tensor, w: dict) -> None:
         """Every step's h (H, rows, hidden), a strided view of the inputs -> logits (H, rows)."""
         horizon, rows, hd = h.shape
-        if self.kernels is not None and len(self.head1[1]) <= kernels.MAX_HEAD:
+        if self.kernels is not None and len(self.head1[1]) <= kernels.MAX_WIDTH:
             self.kernels.output_head(h.data_ptr(), h.stride(1), logits.data_ptr(), logits.stride(0), horizon, rows,
                                      hd, len(self.head1[1]), *(t.data_ptr() for t in self.head1 + self.head2))
             return

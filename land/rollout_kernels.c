@@ -49,14 +49,49 @@ INLINE void sigmoid_fraction(float x, float *num, float *den) {
 
 INLINE float relu(float x) { return x > 0.0f ? x : 0.0f; }
 
+/* The action embedding Dense(1 -> E) ReLU Dense(E -> E) ReLU, written into x_k of every inputs row:
+ * x = ReLU(w2t^T ReLU(a w1 + b1) + b2) for each scaled action a. actions: (H, rows), step-major, row
+ * stride action_stride; w1, b1, b2: (E); w2t: (E, E) as (in, out). Four rows at a time, for four
+ * independent accumulator chains; E <= MAX_EMBEDDING (fixed-size accumulators, as in the head). */
+#define EMBED_ROWS 4
+#define MAX_EMBEDDING 64
+void embed_actions(const float *restrict actions, long action_stride, float *restrict inputs, long horizon,
+                   long rows, long width, long e, const float *restrict w1, const float *restrict b1,
+                   const float *restrict w2t, const float *restrict b2) {
+  const long blocks = (rows + EMBED_ROWS - 1) / EMBED_ROWS;
+#pragma omp parallel for collapse(2) schedule(static)
+  for (long k = 0; k < horizon; k++)
+    for (long b = 0; b < blocks; b++) {
+      const long r = b * EMBED_ROWS, n = rows - r < EMBED_ROWS ? rows - r : EMBED_ROWS;
+      float a[EMBED_ROWS], acc[EMBED_ROWS][MAX_EMBEDDING];
+      for (long l = 0; l < EMBED_ROWS; l++) {
+        a[l] = actions[k * action_stride + r + (l < n ? l : 0)];
+#pragma omp simd
+        for (long j = 0; j < e; j++) acc[l][j] = b2[j];
+      }
+      for (long i = 0; i < e; i++)
+        for (long l = 0; l < EMBED_ROWS; l++) {
+          const float hidden = relu(a[l] * w1[i] + b1[i]);
+#pragma omp simd
+          for (long j = 0; j < e; j++) acc[l][j] += hidden * w2t[i * e + j];
+        }
+      for (long l = 0; l < n; l++) {
+        float *restrict x = inputs + (k * rows + r + l) * width;
+#pragma omp simd
+        for (long j = 0; j < e; j++) x[j] = relu(acc[l][j]);
+      }
+    }
+}
+
 /* One LSTM cell update from a step's gate pre-activations:
- *   c = sigmoid(f) c + sigmoid(i) tanh(g);   h = sigmoid(o) tanh(c),
+ *   c = sigmoid(f) c_prev + sigmoid(i) tanh(g);   h = sigmoid(o) tanh(c),
+ * c_prev read with row stride c_prev_stride (0: one initial state for every row; c_prev may be c),
  * h written to h_out with row stride h_stride (into the next step's inputs rows). */
-void lstm_cell(const float *restrict gates, float *restrict c, float *restrict h_out, long rows, long hidden,
-               long h_stride) {
+void lstm_cell(const float *restrict gates, const float *c_prev, long c_prev_stride, float *c,
+               float *restrict h_out, long rows, long hidden, long h_stride) {
 #pragma omp parallel for schedule(static)
   for (long r = 0; r < rows; r++) {
-    const float *g = gates + r * 4 * hidden;
+    const float *g = gates + r * 4 * hidden, *cp = c_prev + r * c_prev_stride;
     float *cr = c + r * hidden, *hr = h_out + r * h_stride;
 #pragma omp simd
     for (long j = 0; j < hidden; j++) {
@@ -66,7 +101,7 @@ void lstm_cell(const float *restrict gates, float *restrict c, float *restrict h
       sigmoid_fraction(g[2 * hidden + j], &no, &dn);
       tanh_fraction(g[3 * hidden + j], &ng, &dg);
       /* c = nf/df c + ni/di ng/dg over one common denominator */
-      const float cn = (nf * cr[j] * di * dg + ni * ng * df) / (df * di * dg);
+      const float cn = (nf * cp[j] * di * dg + ni * ng * df) / (df * di * dg);
       tanh_fraction(cn, &nt, &dt);
       cr[j] = cn;
       hr[j] = no * nt / (dn * dt);

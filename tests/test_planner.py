@@ -80,14 +80,18 @@ def test_fused_cell_is_the_lstm_cell_over_the_whole_range():
     rows, hidden, stride = 64, 16, 20  # h written with a row stride, as into the planner's input rows
     gates = torch.randn(rows, 4 * hidden) * 6
     gates[:4], gates[4:8] = 90.0, -90.0  # saturated both ways
-    c0 = torch.randn(rows, hidden) * 3
-    c, h = c0.clone(), torch.full((rows, stride), 7.0)
-    lib.lstm_cell(gates.data_ptr(), c.data_ptr(), h.data_ptr(), rows, hidden, stride)
     i, f, o, g = gates.sigmoid().split(hidden, 1)[:3] + (gates[:, 3 * hidden:].tanh(),)  # order (i, f, o | g)
-    c_ref = f * c0 + i * g
-    np.testing.assert_allclose(c.numpy(), c_ref.numpy(), rtol=2e-6, atol=2e-6)
-    np.testing.assert_allclose(h[:, :hidden].numpy(), (o * c_ref.tanh()).numpy(), atol=2e-6)
-    assert (h[:, hidden:] == 7.0).all()  # nothing written past each row's h
+    c0 = torch.randn(1, hidden) * 3
+    per_row = torch.randn(rows, hidden) * 3
+    for c_prev, c, c_stride in [(c0, torch.empty(rows, hidden), 0),  # the first step: c0 broadcast over the rows
+                                (per_row, per_row.clone(), hidden)]:  # later steps: c updated in place
+        h = torch.full((rows, stride), 7.0)
+        lib.lstm_cell(gates.data_ptr(), c.data_ptr() if c_stride else c_prev.data_ptr(), c_stride, c.data_ptr(),
+                      h.data_ptr(), rows, hidden, stride)
+        c_ref = f * c_prev + i * g
+        np.testing.assert_allclose(c.numpy(), c_ref.numpy(), rtol=2e-6, atol=2e-6)
+        np.testing.assert_allclose(h[:, :hidden].numpy(), (o * c_ref.tanh()).numpy(), atol=2e-6)
+        assert (h[:, hidden:] == 7.0).all()  # nothing written past each row's h
 
 
 def test_without_a_compiler_the_planner_falls_back_to_pytorch(model, monkeypatch, tmp_path):
