@@ -28,8 +28,7 @@ MAX_WIDTH = 64  # rollout_kernels.c's MAX_EMBEDDING and MAX_MID: the widest laye
 _P, _L = ctypes.c_void_p, ctypes.c_long
 SIGNATURES = {
     "embed_actions": [_P, _L, _P, _L, _L, _L, _L, _P, _P, _P, _P],
-    "lstm_cell": [_P, _P, _L, _P, _P, _L, _L, _L],
-    "output_head": [_P, _L, _P, _L, _L, _L, _L, _L, _P, _P, _P, _P],
+    "lstm_step": [_P, _P, _L, _P, _P, _L, _L, _L, _P, _L, _P, _P, _P, _P],
 }
 
 

@@ -68,9 +68,10 @@ class FastRollout:
     Every LSTM step is one matmul, [x_k | h_(k-1) | 1] @ [W_ih; W_hh; b]. All intermediate tensors
     live in buffers allocated once per chunk size and are written with out=: a fresh multi-megabyte
     tensor costs more in page faults than the arithmetic that fills it. A step's h goes straight into
-    the next step's input row, and the output head reads every step's h from there. The cell update
-    and the output head run in fused C kernels (land/kernels.py), one pass over memory each where
-    PyTorch makes six and four; with fused=False, or where they cannot be built, in PyTorch ops.
+    the next step's input row, and the output head reads every step's h from there. The action
+    embedding, and each step's cell update and output head, run in fused C kernels (land/kernels.py),
+    one pass over memory each where PyTorch ops make four to six; with fused=False, or where they
+    cannot be built, in PyTorch ops.
     """
 
     def __init__(self, model: DisengagementModel, fused: bool = True):
@@ -118,13 +119,17 @@ class FastRollout:
         torch.addmm(self.embed2[1], w["embed1"].view(-1, e), self.embed2[0], out=w["embed2"])
         torch.clamp_min(w["embed2"].view(*scaled.shape, e), 0.0, out=inputs[: len(scaled), :, :e])
 
-    def cell(self, gates: torch.Tensor, c_prev: torch.Tensor, c: torch.Tensor, h_out: torch.Tensor, w: dict) -> None:
-        """c = sigmoid(f) c_prev + sigmoid(i) tanh(g); h = sigmoid(o) tanh(c), h written into h_out.
-        c_prev is c itself, or at the first step the initial state broadcast over the rows (stride 0)."""
+    def cell(self, gates: torch.Tensor, c_prev: torch.Tensor, c: torch.Tensor, h_out: torch.Tensor,
+             logits: torch.Tensor | None, w: dict) -> None:
+        """c = sigmoid(f) c_prev + sigmoid(i) tanh(g); h = sigmoid(o) tanh(c), h written into h_out;
+        c_prev is c, or at the first step the initial state broadcast over the rows (stride 0). With
+        logits (fused kernels only), the output head on h as well, into logits (rows,)."""
         hd = self.hidden
         if self.kernels is not None:
-            self.kernels.lstm_cell(gates.data_ptr(), c_prev.data_ptr(), c_prev.stride(0), c.data_ptr(),
-                                   h_out.data_ptr(), len(c), hd, h_out.stride(0))
+            self.kernels.lstm_step(gates.data_ptr(), c_prev.data_ptr(), c_prev.stride(0), c.data_ptr(),
+                                   h_out.data_ptr(), h_out.stride(0), len(c), hd,
+                                   None if logits is None else logits.data_ptr(), len(self.head1[1]),
+                                   *(t.data_ptr() for t in self.head1 + self.head2))
             return
         if c_prev is not c:
             c.copy_(c_prev)
@@ -141,6 +146,7 @@ class FastRollout:
         n, horizon = actions.shape
         scaled = (actions / TURN_LIMIT).t().contiguous()  # (H, N), step-major; a / 0.5 as the original
         logits = torch.empty(horizon, n)
+        fused_head = self.kernels is not None and len(self.head1[1]) <= kernels.MAX_WIDTH
         has_h0 = set()  # workspaces whose first input rows hold h0 (no step writes them)
         for s in range(0, n, chunk):
             rows = min(chunk, n - s)
@@ -152,17 +158,15 @@ class FastRollout:
                 has_h0.add(rows)
             for k in range(horizon):
                 torch.mm(inputs[k], self.lstm_weight, out=gates)
-                self.cell(gates, c0.expand(rows, -1) if k == 0 else c, c, inputs[k + 1, :, e: e + hd], w)
-            self.head(inputs[1:, :, e: e + hd], logits[:, s: s + rows], w)
+                self.cell(gates, c0.expand(rows, -1) if k == 0 else c, c, inputs[k + 1, :, e: e + hd],
+                          logits[k, s: s + rows] if fused_head else None, w)
+            if not fused_head:
+                self.head(inputs[1:, :, e: e + hd], logits[:, s: s + rows], w)
         return logits.t()
 
     def head(self, h: torch.Tensor, logits: torch.Tensor, w: dict) -> None:
         """Every step's h (H, rows, hidden), a strided view of the inputs -> logits (H, rows)."""
         horizon, rows, hd = h.shape
-        if self.kernels is not None and len(self.head1[1]) <= kernels.MAX_WIDTH:
-            self.kernels.output_head(h.data_ptr(), h.stride(1), logits.data_ptr(), logits.stride(0), horizon, rows,
-                                     hd, len(self.head1[1]), *(t.data_ptr() for t in self.head1 + self.head2))
-            return
         torch.addmm(self.head1[1], h.reshape(horizon * rows, hd), self.head1[0], out=w["head1"]).relu_()
         torch.addmm(self.head2[1], w["head1"], self.head2[0], out=w["logits"])
         logits.copy_(w["logits"].view(horizon, rows))

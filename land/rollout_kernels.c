@@ -1,10 +1,10 @@
-/* Two stages of the planner's LSTM rollout (land/planner.py: FastRollout), each fused into one pass.
+/* The planner's LSTM rollout (land/planner.py: FastRollout) apart from its gate matmuls, fused.
  *
  * PyTorch runs each elementwise op as its own pass over memory: an LSTM cell is six passes over the
  * gates, and at these sizes its eager sigmoid/tanh cost nearly as much as the matmul that feeds it.
- * Here the cell update is one pass, and so is the output head on every step's h. The matmuls of the
- * gates and of the action embedding stay with PyTorch (MKL). Built and loaded by land/kernels.py;
- * where it cannot be built, the planner runs the same arithmetic in PyTorch ops.
+ * Here the action embedding is one pass, and each LSTM step (the cell update, then the output head on
+ * its h) another. The gate matmuls stay with PyTorch (MKL). Built and loaded by land/kernels.py; where
+ * it cannot be built, the planner runs the same arithmetic in PyTorch ops.
  *
  * Layouts (row-major float32; "rows" are sampled action sequences, a chunk of N):
  *   inputs  (H + 1, rows, width = E + hidden + 1): row k is [x_k | h_(k-1) | 1], the input of step k's
@@ -52,7 +52,7 @@ INLINE float relu(float x) { return x > 0.0f ? x : 0.0f; }
 /* The action embedding Dense(1 -> E) ReLU Dense(E -> E) ReLU, written into x_k of every inputs row:
  * x = ReLU(w2t^T ReLU(a w1 + b1) + b2) for each scaled action a. actions: (H, rows), step-major, row
  * stride action_stride; w1, b1, b2: (E); w2t: (E, E) as (in, out). Four rows at a time, for four
- * independent accumulator chains; E <= MAX_EMBEDDING (fixed-size accumulators, as in the head). */
+ * independent accumulator chains; E <= MAX_EMBEDDING (fixed-size accumulators, as in the head below). */
 #define EMBED_ROWS 4
 #define MAX_EMBEDDING 64
 void embed_actions(const float *restrict actions, long action_stride, float *restrict inputs, long horizon,
@@ -83,32 +83,6 @@ void embed_actions(const float *restrict actions, long action_stride, float *res
     }
 }
 
-/* One LSTM cell update from a step's gate pre-activations:
- *   c = sigmoid(f) c_prev + sigmoid(i) tanh(g);   h = sigmoid(o) tanh(c),
- * c_prev read with row stride c_prev_stride (0: one initial state for every row; c_prev may be c),
- * h written to h_out with row stride h_stride (into the next step's inputs rows). */
-void lstm_cell(const float *restrict gates, const float *c_prev, long c_prev_stride, float *c,
-               float *restrict h_out, long rows, long hidden, long h_stride) {
-#pragma omp parallel for schedule(static)
-  for (long r = 0; r < rows; r++) {
-    const float *g = gates + r * 4 * hidden, *cp = c_prev + r * c_prev_stride;
-    float *cr = c + r * hidden, *hr = h_out + r * h_stride;
-#pragma omp simd
-    for (long j = 0; j < hidden; j++) {
-      float ni, di, nf, df, no, dn, ng, dg, nt, dt;  /* each function as numerator / denominator */
-      sigmoid_fraction(g[j], &ni, &di);
-      sigmoid_fraction(g[hidden + j], &nf, &df);
-      sigmoid_fraction(g[2 * hidden + j], &no, &dn);
-      tanh_fraction(g[3 * hidden + j], &ng, &dg);
-      /* c = nf/df c + ni/di ng/dg over one common denominator */
-      const float cn = (nf * cp[j] * di * dg + ni * ng * df) / (df * di * dg);
-      tanh_fraction(cn, &nt, &dt);
-      cr[j] = cn;
-      hr[j] = no * nt / (dn * dt);
-    }
-  }
-}
-
 /* The output head Dense(hidden -> mid) ReLU Dense(mid -> 1) for up to ROWS rows h[0..n), as
  * logit = w2 . ReLU(w1t^T h + b1) + b2 with w1t: (hidden, mid). ROWS rows at once keep ROWS
  * independent accumulator chains in flight (one row alone waits on each FMA's latency). The
@@ -136,22 +110,46 @@ INLINE void head_rows(const float *const *h, long n, float *logits, long hidden,
   }
 }
 
-/* The output head on every step's h: the h of step k and row r at h[(k * rows + r) * h_stride] (the
- * inputs rows); logits (H, rows) with row stride logit_stride; w2: (mid); b2: (1). */
-void output_head(const float *restrict h, long h_stride, float *restrict logits, long logit_stride,
-                 long horizon, long rows, long hidden, long mid, const float *restrict w1t,
-                 const float *restrict b1, const float *restrict w2, const float *restrict b2) {
+/* One LSTM step from its gate pre-activations, then the output head on its h:
+ *   c = sigmoid(f) c_prev + sigmoid(i) tanh(g);   h = sigmoid(o) tanh(c);
+ *   logit = w2 . ReLU(w1t^T h + b1) + b2,
+ * ROWS rows at a time, so the head reads h while it is still in L1. c_prev is read with row stride
+ * c_prev_stride (0: one initial state for every row; c_prev may be c); h is written to h_out with row
+ * stride h_stride (into the next step's inputs rows); logits (rows) for this step, or NULL to leave
+ * the head to the caller; w1t: (hidden, mid); w2: (mid); b2: (1). */
+void lstm_step(const float *restrict gates, const float *c_prev, long c_prev_stride, float *c,
+               float *restrict h_out, long h_stride, long rows, long hidden, float *restrict logits, long mid,
+               const float *restrict w1t, const float *restrict b1, const float *restrict w2,
+               const float *restrict b2) {
   const long blocks = (rows + ROWS - 1) / ROWS;
-#pragma omp parallel for collapse(2) schedule(static)
-  for (long k = 0; k < horizon; k++)
-    for (long b = 0; b < blocks; b++) {
-      const long r = b * ROWS, n = rows - r < ROWS ? rows - r : ROWS;
-      const float *hs[ROWS];
-      for (long l = 0; l < ROWS; l++) hs[l] = h + (k * rows + r + (l < n ? l : 0)) * h_stride;
-      float *out = logits + k * logit_stride + r;
-      if (hidden == 64 && mid == 32)
-        head_rows(hs, n, out, 64, 32, w1t, b1, w2, b2[0]);
-      else
-        head_rows(hs, n, out, hidden, mid, w1t, b1, w2, b2[0]);
+#pragma omp parallel for schedule(static)
+  for (long b = 0; b < blocks; b++) {
+    const long r0 = b * ROWS, n = rows - r0 < ROWS ? rows - r0 : ROWS;
+    const float *hs[ROWS];
+    for (long l = 0; l < ROWS; l++) {
+      const long r = r0 + (l < n ? l : 0);  /* past the last row: repeat the first (its head is unused) */
+      const float *g = gates + r * 4 * hidden, *cp = c_prev + r * c_prev_stride;
+      float *cr = c + r * hidden, *hr = h_out + r * h_stride;
+      hs[l] = hr;
+      if (l >= n) continue;
+#pragma omp simd
+      for (long j = 0; j < hidden; j++) {
+        float ni, di, nf, df, no, dn, ng, dg, nt, dt;  /* each function as numerator / denominator */
+        sigmoid_fraction(g[j], &ni, &di);
+        sigmoid_fraction(g[hidden + j], &nf, &df);
+        sigmoid_fraction(g[2 * hidden + j], &no, &dn);
+        tanh_fraction(g[3 * hidden + j], &ng, &dg);
+        /* c = nf/df c_prev + ni/di ng/dg over one common denominator */
+        const float cn = (nf * cp[j] * di * dg + ni * ng * df) / (df * di * dg);
+        tanh_fraction(cn, &nt, &dt);
+        cr[j] = cn;
+        hr[j] = no * nt / (dn * dt);
+      }
     }
+    if (logits == 0) continue;
+    if (hidden == 64 && mid == 32)
+      head_rows(hs, n, logits + r0, 64, 32, w1t, b1, w2, b2[0]);
+    else
+      head_rows(hs, n, logits + r0, hidden, mid, w1t, b1, w2, b2[0]);
+  }
 }

@@ -56,7 +56,9 @@ def _fused_kernels():
 
 
 @pytest.mark.parametrize("fused", [True, False], ids=["fused-kernels", "pytorch-ops"])
-@pytest.mark.parametrize("sizes", [{}, {"lstm": 24, "head": 12, "action_embedding": 8}], ids=["paper", "odd"])
+@pytest.mark.parametrize("sizes", [{}, {"lstm": 24, "head": 12, "action_embedding": 8},
+                                   {"head": 80, "action_embedding": 72}],  # wider than the kernels take
+                         ids=["paper", "odd", "wide"])
 def test_fast_rollout_equals_the_model(fused, sizes):
     if fused:
         _fused_kernels()
@@ -86,8 +88,8 @@ def test_fused_cell_is_the_lstm_cell_over_the_whole_range():
     for c_prev, c, c_stride in [(c0, torch.empty(rows, hidden), 0),  # the first step: c0 broadcast over the rows
                                 (per_row, per_row.clone(), hidden)]:  # later steps: c updated in place
         h = torch.full((rows, stride), 7.0)
-        lib.lstm_cell(gates.data_ptr(), c.data_ptr() if c_stride else c_prev.data_ptr(), c_stride, c.data_ptr(),
-                      h.data_ptr(), rows, hidden, stride)
+        lib.lstm_step(gates.data_ptr(), c.data_ptr() if c_stride else c_prev.data_ptr(), c_stride, c.data_ptr(),
+                      h.data_ptr(), stride, rows, hidden, None, 0, None, None, None, None)  # no head
         c_ref = f * c_prev + i * g
         np.testing.assert_allclose(c.numpy(), c_ref.numpy(), rtol=2e-6, atol=2e-6)
         np.testing.assert_allclose(h[:, :hidden].numpy(), (o * c_ref.tanh()).numpy(), atol=2e-6)
