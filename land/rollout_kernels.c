@@ -19,7 +19,7 @@
 
 /* tanh(x) = num / den, a [13/6] rational function of x clamped where float tanh is +-1: the
  * approximation of Eigen's generic_fast_tanh_float (max error a few float ulps). No libm call, so it
- * vectorises, and as a fraction the cell below needs two divisions where five functions need five. */
+ * vectorises; kept as a fraction, so that the cell below needs two divisions, not one per function. */
 INLINE void tanh_fraction(float x, float *num, float *den) {
   const float bound = 7.90531110763549805f;
   x = x > bound ? bound : (x < -bound ? -bound : x);
