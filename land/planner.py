@@ -139,6 +139,13 @@ class FastRollout:
         torch.tanh(c, out=w["tanh_c"])
         torch.mul(w["tanh_c"], gates[:, 2 * hd: 3 * hd], out=h_out)
 
+    def head(self, h: torch.Tensor, logits: torch.Tensor, w: dict) -> None:
+        """Every step's h (H, rows, hidden), a strided view of the inputs -> logits (H, rows)."""
+        horizon, rows, hd = h.shape
+        torch.addmm(self.head1[1], h.reshape(horizon * rows, hd), self.head1[0], out=w["head1"]).relu_()
+        torch.addmm(self.head2[1], w["head1"], self.head2[0], out=w["logits"])
+        logits.copy_(w["logits"].view(horizon, rows))
+
     @torch.inference_mode()
     def __call__(self, h0: torch.Tensor, c0: torch.Tensor, actions: torch.Tensor, chunk: int) -> torch.Tensor:
         """(h0, c0) of shape (1, hidden), actions (N, H) -> logits (N, H)."""
@@ -163,13 +170,6 @@ class FastRollout:
             if not fused_head:
                 self.head(inputs[1:, :, e: e + hd], logits[:, s: s + rows], w)
         return logits.t()
-
-    def head(self, h: torch.Tensor, logits: torch.Tensor, w: dict) -> None:
-        """Every step's h (H, rows, hidden), a strided view of the inputs -> logits (H, rows)."""
-        horizon, rows, hd = h.shape
-        torch.addmm(self.head1[1], h.reshape(horizon * rows, hd), self.head1[0], out=w["head1"]).relu_()
-        torch.addmm(self.head2[1], w["head1"], self.head2[0], out=w["logits"])
-        logits.copy_(w["logits"].view(horizon, rows))
 
 
 class Planner:
