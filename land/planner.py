@@ -140,7 +140,8 @@ class FastRollout:
         torch.mul(w["tanh_c"], gates[:, 2 * hd: 3 * hd], out=h_out)
 
     def head(self, h: torch.Tensor, logits: torch.Tensor, w: dict) -> None:
-        """Every step's h (H, rows, hidden), a strided view of the inputs -> logits (H, rows)."""
+        """Every step's h (H, rows, hidden), a strided view of the inputs -> logits (H, rows), in PyTorch
+        ops (the fused kernels do this inside cell)."""
         horizon, rows, hd = h.shape
         torch.addmm(self.head1[1], h.reshape(horizon * rows, hd), self.head1[0], out=w["head1"]).relu_()
         torch.addmm(self.head2[1], w["head1"], self.head2[0], out=w["logits"])
