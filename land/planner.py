@@ -10,8 +10,8 @@
     execute   m_new[0] (MPC), keep m_new as the next warm start
 
 The image is encoded once per step and the LSTM state is broadcast over the N samples; the rollout
-runs in chunks that fit the CPU's cache, with its cell and head in fused C kernels where a compiler
-can build them (the same weights and, to float rounding, the same numbers as model.rollout).
+runs in chunks that fit the CPU's cache, its action embedding, cell and head in fused C kernels where a
+compiler can build them (the same weights and, to float rounding, the same numbers as model.rollout).
 """
 
 from dataclasses import dataclass
@@ -93,6 +93,12 @@ class FastRollout:
         self.head2 = (head[2].weight.detach().t().contiguous(), head[2].bias.detach().clone())
         self.embedding, self.hidden = w_ih.shape[0], hidden
         self.workspaces = {}
+        # Which stages the kernels take (their accumulators are at most MAX_WIDTH wide), and the weights'
+        # addresses for them, fixed for the life of these tensors.
+        self.fused_embed = self.kernels is not None and self.embedding <= kernels.MAX_WIDTH
+        self.fused_head = self.kernels is not None and len(self.head1[1]) <= kernels.MAX_WIDTH
+        self.embed_ptrs = tuple(t.data_ptr() for t in self.embed1 + self.embed2)
+        self.head_ptrs = tuple(t.data_ptr() for t in self.head1 + self.head2)
 
     def workspace(self, rows: int, horizon: int) -> dict:
         key = (rows, horizon)
@@ -110,10 +116,10 @@ class FastRollout:
     def embed(self, scaled: torch.Tensor, w: dict) -> None:
         """Scaled actions (H, rows) -> the action embedding, into x_k of every inputs row."""
         e, inputs = self.embedding, w["inputs"]
-        if self.kernels is not None and e <= kernels.MAX_WIDTH:
+        if self.fused_embed:
             horizon, rows = scaled.shape
             self.kernels.embed_actions(scaled.data_ptr(), scaled.stride(0), inputs.data_ptr(), horizon, rows,
-                                       inputs.shape[-1], e, *(t.data_ptr() for t in self.embed1 + self.embed2))
+                                       inputs.shape[-1], e, *self.embed_ptrs)
             return
         torch.addcmul(self.embed1[1], scaled[..., None], self.embed1[0], out=w["embed1"]).relu_()
         torch.addmm(self.embed2[1], w["embed1"].view(-1, e), self.embed2[0], out=w["embed2"])
@@ -129,7 +135,7 @@ class FastRollout:
             self.kernels.lstm_step(gates.data_ptr(), c_prev.data_ptr(), c_prev.stride(0), c.data_ptr(),
                                    h_out.data_ptr(), h_out.stride(0), len(c), hd,
                                    None if logits is None else logits.data_ptr(), len(self.head1[1]),
-                                   *(t.data_ptr() for t in self.head1 + self.head2))
+                                   *self.head_ptrs)
             return
         if c_prev is not c:
             c.copy_(c_prev)
@@ -154,7 +160,6 @@ class FastRollout:
         n, horizon = actions.shape
         scaled = (actions / TURN_LIMIT).t().contiguous()  # (H, N), step-major; a / 0.5 as the original
         logits = torch.empty(horizon, n)
-        fused_head = self.kernels is not None and len(self.head1[1]) <= kernels.MAX_WIDTH
         has_h0 = set()  # workspaces whose first input rows hold h0 (no step writes them)
         for s in range(0, n, chunk):
             rows = min(chunk, n - s)
@@ -167,8 +172,8 @@ class FastRollout:
             for k in range(horizon):
                 torch.mm(inputs[k], self.lstm_weight, out=gates)
                 self.cell(gates, c0.expand(rows, -1) if k == 0 else c, c, inputs[k + 1, :, e: e + hd],
-                          logits[k, s: s + rows] if fused_head else None, w)
-            if not fused_head:
+                          logits[k, s: s + rows] if self.fused_head else None, w)
+            if not self.fused_head:
                 self.head(inputs[1:, :, e: e + hd], logits[:, s: s + rows], w)
         return logits.t()
 
