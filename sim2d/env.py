@@ -22,6 +22,7 @@ import numpy as np
 import pymunk
 
 from land.spec import (
+    FPS,
     IMAGE_HEIGHT,
     IMAGE_WIDTH,
     REASON_COLLISION,
@@ -52,7 +53,7 @@ _REASON_OF_MATERIAL = {
 class SidewalkEnv(gym.Env):
     """reset(seed) picks the scene; step(turn) -> (image, -disengaged, False, truncated, info)."""
 
-    metadata = {"render_modes": ["rgb_array"]}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": FPS}  # a step is 0.5 m at 1 m/s
 
     def __init__(self, scene_length: float = S.SCENE_LENGTH, heading_noise: float = 0.1,
                  render_mode: str | None = None):
@@ -62,7 +63,7 @@ class SidewalkEnv(gym.Env):
         self.observation_space = gym.spaces.Box(0, 255, (IMAGE_HEIGHT, IMAGE_WIDTH, 3), np.uint8)
         self.action_space = gym.spaces.Box(-TURN_LIMIT, TURN_LIMIT, (1,), np.float32)
         self.scene: S.Scene | None = None
-        self.odometry = 0.0  # engaged metres in total
+        self.odometry = 0.0  # engaged metres in total since reset() (chained scenes carry on counting)
         self.engaged_distance = 0.0  # metres since the last (re-)engagement
 
     # --- scene and robot ----------------------------------------------------------------------
@@ -117,6 +118,11 @@ class SidewalkEnv(gym.Env):
 
     # --- gymnasium ----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self.odometry = 0.0  # a new episode: the same seed gives the same info (gymnasium's check_env)
+        return self._start(seed, options)
+
+    def _start(self, seed: int | None, options: dict | None = None):
+        """The start of a scene, for reset() and for the next scene chained on in step()."""
         super().reset(seed=seed)
         if options and "scene" in options:
             self.load_scene(options["scene"])
@@ -149,7 +155,7 @@ class SidewalkEnv(gym.Env):
         if reason != REASON_NONE:
             self._human_reset()
         elif self.path_index >= len(self.scene.xy) - int(2.0 / S.PATH_DS):
-            self.reset(seed=self.scene.seed + 1)  # the next sidewalk, chained
+            self._start(self.scene.seed + 1)  # the next sidewalk, chained: odometry carries on
             truncated = True
         return self._image(), -float(reason != REASON_NONE), False, truncated, info
 

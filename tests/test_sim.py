@@ -135,3 +135,34 @@ def test_env_is_a_gymnasium_env():
     assert env.observation_space.contains(img2)
     top = env.render()
     assert top.ndim == 3 and top.shape[2] == 3
+
+
+def test_env_passes_gymnasiums_env_checker_without_warnings():
+    import warnings
+
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    # Made from a spec, so the checker also renders in every declared render mode.
+    env = gym.make(gym.envs.registration.EnvSpec("SidewalkEnv-v0", entry_point=SidewalkEnv),
+                   disable_env_checker=True).unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env)
+    assert [str(w.message) for w in caught] == []
+
+
+def test_odometry_restarts_at_reset_and_carries_on_into_a_chained_scene():
+    from sim2d import ScriptedPolicy
+
+    env = SidewalkEnv(scene_length=50)
+    env.reset(seed=3)
+    policy = ScriptedPolicy(env)
+    for step in range(1, 400):
+        _, _, _, truncated, info = env.step([policy(None)])
+        assert info["odometry"] == pytest.approx(0.5 * step)  # drive.py counts metres from its differences
+        if truncated:
+            break
+    assert truncated and env.scene.seed == 4 and env.odometry == pytest.approx(0.5 * step)
+    _, info = env.reset(seed=3)
+    assert info["odometry"] == 0.0
