@@ -239,11 +239,13 @@ class Planner:
     @torch.inference_mode()
     def candidate_paths(self, count: int = 64) -> tuple[np.ndarray, np.ndarray] | None:
         """Fig. 8: a subsample of the last step's candidates as robot-frame paths (K, H+1, 2) with
-        their mean predicted probability of disengagement; row 0 is the executed plan (the new mean)."""
+        their mean predicted probability of disengagement; row 0 is the executed plan (the new mean).
+        Watching must not change the drive: the subsample is every k-th candidate (they are i.i.d., so
+        that is as fair as a random pick), and nothing here draws from the planner's generator."""
         if self.last is None:
             return None
         h0, c0, actions, prob = self.last
-        pick = torch.randperm(len(actions), generator=self.generator)[: count - 1]
+        pick = torch.linspace(0, len(actions) - 1, min(count - 1, len(actions))).long()
         executed = torch.sigmoid(self.rollout(h0, c0, self.mean[None], 1)).mean(1)
         seqs = torch.cat([self.mean[None], actions[pick]]).numpy()
         probs = torch.cat([executed, prob[pick].mean(1)]).numpy()

@@ -135,3 +135,14 @@ def test_paths_follow_the_original_path_model():
     p = paths_of(np.array([[0.0, 0.0], [np.pi / 2, 0.0]]))
     np.testing.assert_allclose(p[0], [[0, 0], [0.5, 0], [1.0, 0]], atol=1e-9)
     np.testing.assert_allclose(p[1], [[0, 0], [0, 0.5], [0, 1.0]], atol=1e-9)
+
+
+def test_candidate_paths_leave_the_planners_generator_alone(model):
+    planner = Planner(model, PlannerConfig(num_samples=100))
+    obs = Observation(np.zeros((96, 192, 3), np.uint8), True, False, 0, np.zeros(3), 0.0)
+    planner(obs)
+    state = planner.generator.get_state()
+    paths, prob = planner.candidate_paths(count=10)
+    assert paths.shape == (10, planner.horizon + 1, 2) and prob.shape == (10,)
+    assert torch.equal(planner.generator.get_state(), state)  # the next plan is the same, watched or not
+    np.testing.assert_allclose(paths[0], paths_of(planner.mean[None].numpy())[0])  # row 0: the executed plan
