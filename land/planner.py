@@ -54,9 +54,13 @@ def add_arguments(parser) -> None:
                    help="run the rollout in PyTorch ops only, not the fused C kernels of land/kernels.py")
 
 
-def config_of(args, seed: int = 0) -> "PlannerConfig":
+def config_of(args, seed: int | None = None) -> "PlannerConfig":
+    """The PlannerConfig of parsed options; the sampling noise is seeded with `seed`, by default the
+    script's --seed (0 where it has none), so a run's --seed reaches the planner."""
     if args.num_samples < 1:
         raise ValueError("--num-samples must be positive")
+    if seed is None:
+        seed = getattr(args, "seed", None) or 0
     return PlannerConfig(num_samples=args.num_samples, sigma=args.sigma, beta=args.beta, gamma=args.gamma,
                          alpha=args.alpha, goal=args.goal, code_cost=args.code_cost, fused=args.fused,
                          seed=seed)

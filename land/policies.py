@@ -1,6 +1,8 @@
 """The policies every stage can drive with: the reference points (straight, random, scripted) and the
 learned ones (land; bc and kendall come with the baselines). make_policy() is the one registry."""
 
+from dataclasses import replace
+
 import numpy as np
 
 from .spec import TURN_LIMIT
@@ -40,7 +42,8 @@ class Noisy:
 
 def make_policy(name: str, robot=None, checkpoint: str | None = None, seed: int = 0, planner=None):
     """A policy by name. `scripted` reads the simulator's map, so it needs a SimRobot; `land` plans
-    with the given PlannerConfig (default: the paper's settings)."""
+    with the given PlannerConfig (default: the paper's settings). `seed` seeds every policy's
+    randomness, the planner's sampling noise included (it replaces the config's seed)."""
     if name == "straight":
         return Straight()
     if name == "random":
@@ -59,7 +62,7 @@ def make_policy(name: str, robot=None, checkpoint: str | None = None, seed: int 
         if checkpoint is None:
             raise ValueError("--policy land needs --checkpoint (a model trained by train.py)")
         model, _ = load(checkpoint, "land")
-        return Planner(model, planner or PlannerConfig(seed=seed))
+        return Planner(model, replace(planner or PlannerConfig(), seed=seed))
     if name in ("bc", "kendall"):
         from . import baselines
 

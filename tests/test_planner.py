@@ -146,3 +146,38 @@ def test_candidate_paths_leave_the_planners_generator_alone(model):
     assert paths.shape == (10, planner.horizon + 1, 2) and prob.shape == (10,)
     assert torch.equal(planner.generator.get_state(), state)  # the next plan is the same, watched or not
     np.testing.assert_allclose(paths[0], paths_of(planner.mean[None].numpy())[0])  # row 0: the executed plan
+
+
+def _first_turn(model, config) -> float:
+    obs = Observation(np.zeros((96, 192, 3), np.uint8), True, False, 0, np.zeros(3), 0.0)
+    return Planner(model, config)(obs)
+
+
+@pytest.mark.parametrize("script", ["plan", "collect", "evaluate"])
+def test_every_scripts_seed_reaches_the_planner(model, script):
+    import importlib
+
+    from land.planner import config_of
+
+    where = {"plan": ["--sim", "--checkpoint", "m.safetensors"], "collect": ["--sim", "--out", "d"],
+             "evaluate": ["--sim"]}[script]
+    parse = importlib.import_module(script).parse_args
+
+    def config(seed):
+        return config_of(parse(where + ["--seed", str(seed), "--num-samples", "64"]))
+
+    assert config(7).seed == 7
+    assert _first_turn(model, config(7)) == _first_turn(model, config(7))
+    assert _first_turn(model, config(7)) != _first_turn(model, config(8))
+
+
+def test_make_policy_seeds_the_planner(model, tmp_path):
+    from land.model import save
+    from land.policies import make_policy
+
+    checkpoint = tmp_path / "model.safetensors"
+    save(checkpoint, model, "land", model.config, {})
+    given = PlannerConfig(num_samples=64, seed=1)
+    a, b = (make_policy("land", checkpoint=str(checkpoint), seed=s, planner=given) for s in (2, 3))
+    assert a.config.seed == 2 and b.config.seed == 3 and a.config.num_samples == 64
+    assert not torch.equal(a.generator.get_state(), b.generator.get_state())
