@@ -5,18 +5,24 @@
     python collect.py --robot /dev/ttyUSB0 --policy land --checkpoint CKPT --out data/jackal_day1
 
 Writes a LeRobot v3.0 dataset (land/dataset.py: one episode per engaged stretch, a frame every
-0.5 m). Nothing recorded is lost: Ctrl-C or an error keeps every finished episode, and a kill
-loses at most the last `--commit-every` seconds.
+0.5 m). Nothing recorded is lost: Ctrl-C, a signal, a lost robot or a failed write keeps every
+committed episode and says so in one line, and a kill -9 loses at most the last 2 x `--commit-every`
+seconds (land/recorder.py). One program records into a dataset at a time; --resume goes on at the
+scene after the last one recorded, with fresh randomness.
 """
 
 import argparse
+import math
 import sys
 
+import numpy as np
+
 from land import jackal, planner, viewer
-from land.dataset import DatasetError, Recorder, push_to_hub
+from land.dataset import DatasetError, push_to_hub, scene_seeds
 from land.drive import reason_counts, run
 from land.model import CheckpointError
 from land.policies import make_policy
+from land.recorder import Recorder
 from land.robot import add_sim_arguments, make_robot
 
 
@@ -37,7 +43,8 @@ def parse_args(argv=None):
                    help="first sim scene (training scenes are < 100000; evaluate.py uses 100000 and up)")
     add_sim_arguments(p)
     p.add_argument("--commit-every", type=float, default=20.0,
-                   help="seconds between crash-safe commits: a kill loses at most about this much")
+                   help="seconds between crash-safe commits: a kill -9 loses at most the last 2x this much "
+                        "(at least 1)")
     p.add_argument("--push-to-hub", metavar="USER/NAME", help="upload the finished dataset to the Hugging Face Hub")
     viewer.add_arguments(p)
     planner.add_arguments(p)
@@ -45,22 +52,47 @@ def parse_args(argv=None):
     args = p.parse_args(argv)
     if args.km is None and args.episodes is None:
         args.km = 1.0
-    if args.km is not None and args.km <= 0 or args.episodes is not None and args.episodes <= 0:
-        p.error("--km and --episodes must be positive")
+    if args.km is not None and not 0 < args.km < math.inf or args.episodes is not None and args.episodes <= 0:
+        p.error("--km and --episodes must be positive and finite")
+    if not 1 <= args.commit_every < math.inf:  # also refuses nan; below 1 s a commit's fixed cost dominates
+        p.error("--commit-every must be at least 1 second (and finite)")
     if args.seed < 0:
         p.error("--seed must be >= 0")
     return args
 
 
+def continue_after(root, seed: int, recorder: Recorder) -> tuple[int, int]:
+    """(first scene, random seed) for --resume: the scenes after the last one recorded, and fresh
+    randomness, so a resumed collection never records the same driving twice."""
+    from sim2d import TEST_SEED_BASE
+
+    recorded = scene_seeds(recorder.root)
+    first = max(seed, int(recorded.max()) + 1)
+    if seed < TEST_SEED_BASE <= first:
+        raise DatasetError(f"{root} already holds training scenes up to {first - 1}: resuming would record "
+                           f"the test sidewalks (scenes {TEST_SEED_BASE} and up)")
+    return first, int(np.random.SeedSequence([seed, recorder.committed_frames]).generate_state(1)[0])
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     try:
-        robot = make_robot(args.sim, args.robot, seed=args.seed, scene_length=args.scene_length,
-                           **jackal.options(args))
-        policy = make_policy(args.policy, robot, args.checkpoint, seed=args.seed, planner=planner.config_of(args))
         recorder = Recorder(args.out, resume=args.resume, commit_every_s=args.commit_every,
                             robot_type="sim2d" if args.sim else "jackal")
+    except DatasetError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    try:
+        first_scene, seed = args.seed, args.seed
+        if args.resume and args.sim:
+            first_scene, seed = continue_after(args.out, args.seed, recorder)
+            print(f"resuming {args.out}: {recorder.committed_frames} frames recorded, going on at scene {first_scene}",
+                  file=sys.stderr)
+        robot = make_robot(args.sim, args.robot, seed=first_scene, scene_length=args.scene_length,
+                           **jackal.options(args))
+        policy = make_policy(args.policy, robot, args.checkpoint, seed=seed, planner=planner.config_of(args, seed=seed))
     except (DatasetError, CheckpointError, ValueError, ConnectionError) as e:
+        recorder.close()  # records nothing: the dataset stays as it was
         print(f"error: {e}", file=sys.stderr)
         return 2
     live = viewer.from_args(args, "land-collect", robot)

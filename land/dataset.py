@@ -5,23 +5,15 @@ One episode is one stretch of engaged autonomy; frames are STEP_M apart. An epis
 frame on which the monitor disengaged (disengaged = 1), or when the scene or the collection ended,
 or when the recorder committed a long stretch early (the next episode then has continued = 1).
 
-Crash safety. lerobot 0.4.4 writes parquet footers and episode metadata only at finalize(), so a
-killed writer leaves a dataset that does not load. The Recorder therefore never writes into the
-live dataset: it keeps finished frames in memory and, every `commit_every_s`, writes them into a
-staging copy (hard links to the live dataset's immutable parquet files, real copies of the few
-files lerobot rewrites), finalizes it and swaps it with the live directory in one atomic rename.
-At any instant the live directory is a complete, finalized dataset; a kill -9 loses only what was
-not yet committed (at most about `commit_every_s` of driving).
+Writing is land/recorder.py (crash-safe, one writer at a time). Reading is load(): it changes
+nothing on disk, reads the last commit whole even while a recording goes on, and refuses a damaged
+dataset (a missing, empty or truncated parquet file) with one line naming the file.
 """
 
 import contextlib
-import ctypes
+import fcntl
+import json
 import os
-import shutil
-import signal
-import sys
-import threading
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,7 +25,7 @@ from .spec import FPS, IMAGE_HEIGHT, IMAGE_WIDTH, REASON_NONE, SPEED_MPS
 os.environ.setdefault("HF_HUB_DISABLE_PROGRESS_BARS", "1")
 
 
-def _quiet_datasets() -> None:
+def quiet_datasets() -> None:
     """lerobot's writer maps every episode through `datasets`, which draws a bar each time."""
     import datasets
 
@@ -90,77 +82,80 @@ def check_schema(info_features: dict, root: Path) -> None:
             )
 
 
-def _read_info(root: Path) -> dict:
-    import json
-
+def read_info(root: Path) -> dict:
     try:
         return json.loads((root / "meta" / "info.json").read_text())
     except (OSError, ValueError) as e:
         raise DatasetError(f"{root} is not a LeRobot dataset (no readable meta/info.json)") from e
 
 
-# --- atomic directory swap ------------------------------------------------------------------------
-def _exchange(a: Path, b: Path) -> None:
-    """Atomically swap two directories (Linux renameat2 RENAME_EXCHANGE); elsewhere two renames."""
-    if sys.platform.startswith("linux"):
-        libc = ctypes.CDLL(None, use_errno=True)
-        if hasattr(libc, "renameat2"):
-            at_fdcwd, rename_exchange = -100, 2
-            if libc.renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
-                return
-    # Not atomic: a crash between the renames leaves `b` at `previous`, which _recover() puts back.
-    previous = _sibling(b, "previous")
-    os.rename(b, previous)
-    os.rename(a, b)
-    os.rename(previous, a)
-
-
-@contextlib.contextmanager
-def _sigint_deferred():
-    """Hold SIGINT (Ctrl-C) until the block is done; threads started inside never receive it."""
-    main = threading.current_thread() is threading.main_thread() and hasattr(signal, "pthread_sigmask")
-    if main:
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        if main:
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-
-
-def _sibling(root: Path, what: str) -> Path:
+def sibling(root: Path, what: str) -> Path:
+    """`.NAME.what` beside the dataset: the recorder's staging copy and the locks live outside it."""
     return root.parent / f".{root.name}.{what}"
 
 
-def _recover(root: Path) -> None:
-    """Undo what a killed recorder left behind: a half-written staging copy, a half-done swap."""
-    staging, previous = _sibling(root, "staging"), _sibling(root, "previous")
-    if previous.exists():
-        if not root.exists() and staging.exists():
-            os.rename(staging, root)  # the swap had finalized staging, then died between renames
-        shutil.rmtree(previous, ignore_errors=True)
-    shutil.rmtree(staging, ignore_errors=True)
+def check_files(root: Path) -> None:
+    """Refuse a damaged dataset before lerobot reads it: lerobot takes a missing file for one still
+    to download and says "Cannot reach huggingface.co", or logs pages of errors for a truncated one."""
+    import pyarrow.parquet as pq
+
+    info = read_info(root)
+
+    def rows(rel: str) -> int:
+        path = root / rel
+        if not path.is_file():
+            raise DatasetError(f"{root} is damaged: {rel} is missing")
+        try:
+            return pq.read_metadata(path).num_rows
+        except Exception as e:  # zero bytes, a truncated footer, not parquet at all
+            raise DatasetError(f"{root} is damaged: {rel} is not a readable parquet file ({e})") from None
+
+    listed = lambda sub: sorted(p.relative_to(root).as_posix() for p in (root / sub).glob("*/*.parquet"))  # noqa: E731
+    rows("meta/tasks.parquet")
+    episodes = listed("meta/episodes")
+    if sum(rows(rel) for rel in episodes) != info["total_episodes"]:
+        raise DatasetError(f"{root} is damaged: meta/episodes holds another number of episodes than "
+                           f"info.json's {info['total_episodes']}")
+    referenced = set()
+    for rel in episodes:
+        table = pq.read_table(root / rel, columns=["data/chunk_index", "data/file_index"])
+        for chunk, file in zip(*(table.column(c).to_pylist() for c in table.column_names)):
+            referenced.add(info["data_path"].format(chunk_index=chunk, file_index=file))
+    data = set(listed("data"))
+    for rel in sorted(referenced | data):
+        rows(rel)
+    if sum(rows(rel) for rel in data) != info["total_frames"]:
+        raise DatasetError(f"{root} is damaged: its data files hold another number of frames than "
+                           f"info.json's {info['total_frames']}")
 
 
-_REWRITTEN = {"meta/info.json", "meta/stats.json", "meta/tasks.parquet"}  # lerobot rewrites these in place
+@contextlib.contextmanager
+def reading(root: Path):
+    """Hold `.NAME.lock` shared while reading, so a recorder's commit cannot swap the dataset between
+    its first and its last file. Where the lock cannot be made (a read-only disk), read without it:
+    nobody can be recording there."""
+    try:
+        fd = os.open(sibling(root, "lock"), os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError:
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH)
+        yield
+    finally:
+        os.close(fd)
 
 
-def _clone(src: Path, dst: Path) -> None:
-    """Hard-link copy of a dataset; the files lerobot rewrites in place are copied for real."""
-    for path in src.rglob("*"):
-        rel = path.relative_to(src)
-        target = dst / rel
-        if path.is_dir():
-            target.mkdir(parents=True, exist_ok=True)
-        elif rel.as_posix() in _REWRITTEN or rel.parts[0] == "images":
-            target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(path, target)
-        else:
-            target.parent.mkdir(parents=True, exist_ok=True)
-            os.link(path, target)
+def scene_seeds(root: Path) -> np.ndarray:
+    """The sim scenes a dataset holds (-1 for robot frames), read without the images."""
+    import pyarrow.parquet as pq
+
+    with reading(root):
+        check_files(root)
+        files = sorted((root / "data").glob("*/*.parquet"))
+        return np.concatenate([pq.read_table(f, columns=["scene_seed"]).column(0).to_numpy() for f in files])
 
 
-# --- recording ------------------------------------------------------------------------------------
 @dataclass
 class Frame:
     image: np.ndarray  # (96, 192, 3) uint8
@@ -170,156 +165,6 @@ class Frame:
     pose: Sequence[float]  # x, y, yaw
     scene_seed: int = -1
     speed: float = SPEED_MPS
-
-
-class Recorder:
-    """Appends episodes to a LeRobot dataset at `root`, crash-safe (see the module docstring).
-
-    add(frame) appends to the current episode; end_episode() closes it; close() commits the rest.
-    Commits run on a background thread so a robot's control loop never waits for PNG encoding.
-    """
-
-    def __init__(self, root, resume: bool = False, commit_every_s: float = 20.0, max_buffer: int = 3000,
-                 robot_type: str = "sim2d"):
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-        _quiet_datasets()
-        self.root = Path(root).resolve()
-        self.staging = _sibling(self.root, "staging")
-        self.commit_every_s, self.max_buffer = commit_every_s, max_buffer
-        self.root.parent.mkdir(parents=True, exist_ok=True)
-        _recover(self.root)
-        if self.root.exists() and not resume:
-            raise DatasetError(f"{self.root} already exists: pass --resume to append to it, or choose another path")
-        if resume and not self.root.exists():
-            raise DatasetError(f"--resume: {self.root} does not exist")
-        if resume:
-            check_schema(_read_info(self.root)["features"], self.root)
-            _clone(self.root, self.staging)
-            self.dataset = LeRobotDataset(repo_id_for(self.root), root=self.staging)
-            self.dataset.start_image_writer(num_processes=0, num_threads=2)
-            self.committed_frames = self.dataset.meta.total_frames
-            self.committed_episodes = self.dataset.meta.total_episodes
-        else:
-            self.dataset = LeRobotDataset.create(
-                repo_id_for(self.root), fps=FPS, features=FEATURES, root=self.staging, robot_type=robot_type,
-                use_videos=False, image_writer_threads=2,
-            )
-            self.committed_frames = self.committed_episodes = 0
-        self._episodes: list[tuple[bool, list[Frame]]] = []  # finished, not yet committed: (continued, frames)
-        self._current: list[Frame] = []
-        self._continued = False  # the current episode continues a stretch committed early
-        self._last_commit = self._current_since = time.monotonic()
-        self._worker: threading.Thread | None = None
-        self._error: BaseException | None = None
-
-    # frames ----------------------------------------------------------------------------------
-    def add(self, frame: Frame) -> None:
-        if not self._current:
-            self._current_since = time.monotonic()
-        self._current.append(frame)
-        if frame.disengaged:
-            self.end_episode()
-        elif len(self._current) >= self.max_buffer or time.monotonic() - self._current_since > self.commit_every_s:
-            self._split()  # a long stretch: commit what there is, continue in a new episode
-
-    def end_episode(self) -> None:
-        if self._current:
-            self._episodes.append((self._continued, self._current))
-        self._current, self._continued = [], False
-        if time.monotonic() - self._last_commit > self.commit_every_s or self.buffered >= self.max_buffer:
-            self.commit()
-
-    def _split(self) -> None:
-        self._episodes.append((self._continued, self._current))
-        self._current, self._continued = [], True
-        self.commit()
-
-    @property
-    def buffered(self) -> int:
-        return sum(len(frames) for _, frames in self._episodes) + len(self._current)
-
-    # commits ---------------------------------------------------------------------------------
-    def commit(self, wait: bool = False) -> None:
-        """Hand the finished episodes to the writer thread (waits for the previous batch first)."""
-        self._join()
-        with _sigint_deferred():  # a Ctrl-C here must neither drop nor double a batch
-            batch, self._episodes = self._episodes, []
-            self._last_commit = time.monotonic()
-            if batch:
-                self._done = threading.Event()
-                self._worker = threading.Thread(target=self._write, args=(batch, self._done), daemon=True)
-                self._worker.start()
-        if wait:
-            self._join()
-
-    def _join(self) -> None:
-        # Wait on an Event, not Thread.join(): a KeyboardInterrupt inside join() can leave the thread
-        # marked finished while it still runs (CPython gh-90882), and a second writer would start.
-        if self._worker is not None:
-            while not self._done.wait(0.1):
-                pass
-            self._worker = None
-        if self._error is not None:
-            error, self._error = self._error, None
-            raise error
-
-    def _write(self, batch, done: threading.Event) -> None:
-        try:
-            _quiet_datasets()  # lerobot's own loaders switch the bars back on when they finish
-            ds = self.dataset
-            for continued, frames in batch:
-                for f in frames:
-                    ds.add_frame({
-                        "observation.image": f.image,
-                        "observation.state": np.asarray(f.pose, np.float32),
-                        "action": np.array([f.heading_change, f.speed], np.float32),
-                        "disengaged": np.array([int(f.disengaged)]),
-                        "reason": np.array([f.reason]),
-                        "continued": np.array([int(continued)]),
-                        "scene_seed": np.array([f.scene_seed]),
-                        "task": TASK,
-                    })
-                ds.save_episode()
-            ds.finalize()
-            os.sync()  # on disk before it becomes the live dataset (power loss, not just kill -9)
-            if self.root.exists():
-                _exchange(self.staging, self.root)
-                shutil.rmtree(self.staging)  # now the previous snapshot
-            else:
-                os.rename(self.staging, self.root)
-            self.committed_frames = ds.meta.total_frames
-            self.committed_episodes = ds.meta.total_episodes
-            # Continue appending: a fresh staging copy, and the writer put back into the state
-            # lerobot leaves it in when it reopens a dataset to resume (new data and episode files),
-            # without reloading the frames. Its parquet writers were closed by finalize().
-            _clone(self.root, self.staging)
-            from lerobot.datasets.utils import load_episodes
-
-            ds.latest_episode = None
-            ds.meta.latest_episode = None
-            ds.meta.episodes = load_episodes(self.staging)
-        except BaseException as e:  # surfaced to the recording thread at the next commit
-            self._error = e
-        finally:
-            done.set()
-
-    def close(self) -> None:
-        """Commit everything, including an unfinished episode, and wait until it is on disk."""
-        try:
-            if self._current:
-                self._episodes.append((self._continued, self._current))
-                self._current = []
-            self.commit(wait=True)
-        finally:
-            self.dataset.stop_image_writer()
-            shutil.rmtree(self.staging, ignore_errors=True)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 def push_to_hub(root, repo_id: str, private: bool = False) -> None:
@@ -361,21 +206,21 @@ def load(roots, images: bool = True) -> Frames:
     import cv2
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    _quiet_datasets()
+    quiet_datasets()
     parts = []
     episode_offset = stretch_offset = 0
     for k, root in enumerate([Path(r) for r in roots]):
         if not root.exists():
             raise DatasetError(f"{root} does not exist")
-        _recover(root)
-        check_schema(_read_info(root)["features"], root)
-        try:
-            ds = LeRobotDataset(repo_id_for(root), root=root)
-        except Exception as e:
-            raise DatasetError(f"{root} does not load as a LeRobot dataset: {type(e).__name__}: {e}") from e
-        if ds.meta.total_frames == 0:
-            raise DatasetError(f"{root} is empty")
-        table = ds.hf_dataset.with_format("arrow")[:]
+        with reading(root):  # the last commit, whole, even while a recorder appends to it
+            check_schema(read_info(root)["features"], root)
+            if read_info(root)["total_frames"] == 0:
+                raise DatasetError(f"{root} is empty")
+            check_files(root)
+            try:
+                table = LeRobotDataset(repo_id_for(root), root=root).hf_dataset.with_format("arrow")[:]
+            except Exception as e:
+                raise DatasetError(f"{root} does not load as a LeRobot dataset: {type(e).__name__}: {e}") from e
 
         def col(name):  # (N, width): lerobot stores shape-(1,) features as scalars
             values = table.column(name).to_numpy(zero_copy_only=False)

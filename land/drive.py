@@ -4,14 +4,20 @@ get o_t, pick a_t with the policy, execute it, get d_t, record (o_t, a_t, d_t) e
 disengagement the person (or the simulated monitor) resets the robot and re-engages.
 """
 
+import math
 import signal
 import sys
 import time
 from dataclasses import dataclass, field
 
-from .dataset import Frame, Recorder
+from .dataset import DatasetError, Frame
+from .recorder import Recorder
 from .robot import Robot
 from .spec import REASON_NAMES, REASON_NONE, SPEED_MPS, STEP_M
+
+
+class PolicyError(RuntimeError):
+    """The policy gave an action no robot may be sent."""
 
 
 @dataclass
@@ -62,6 +68,8 @@ def drive(robot: Robot, policy, metres: float, recorder: Recorder | None = None,
             last_frame_odometry = None
             continue
         turn = float(policy(obs))
+        if not math.isfinite(turn):  # a diverged model: nothing non-finite ever reaches a robot
+            raise PolicyError(f"the policy chose a non-finite heading change ({turn}): its model is broken")
         robot.send_action(turn)
         nxt = robot.get_observation()
         moved = nxt.odometry - obs.odometry
@@ -98,8 +106,8 @@ def drive(robot: Robot, policy, metres: float, recorder: Recorder | None = None,
 def run(robot: Robot, policy, metres: float, recorder: Recorder | None, desc: str, viewer=None,
         max_stretches: int | None = None) -> tuple[DriveLog | None, int]:
     """drive() with a progress bar, and the promise of collect.py and plan.py: Ctrl-C (or SIGTERM,
-    SIGHUP), a lost link or an error stops the robot and still saves every finished episode.
-    Returns (log, exit status)."""
+    SIGHUP), a lost link, a failed write or an error stops the robot and still keeps every episode
+    committed, with one line saying what was kept. Returns (log, exit status)."""
     from tqdm import tqdm
 
     total = metres / 1000 if metres != float("inf") else None
@@ -114,17 +122,32 @@ def run(robot: Robot, policy, metres: float, recorder: Recorder | None, desc: st
     except KeyboardInterrupt:
         print("\ninterrupted: stopping and saving every finished episode", file=sys.stderr)
         status = 130
-    except (ConnectionError, OSError) as e:
-        print(f"\nerror: {e}; saving every finished episode", file=sys.stderr)
+    except (ConnectionError, OSError, PolicyError) as e:
+        print(f"\nerror: {e}; stopping and saving every finished episode", file=sys.stderr)
+        status = 1
+    except DatasetError as e:  # the recorder could not write: it says what the dataset keeps
+        print(f"\nerror: {e}", file=sys.stderr)
         status = 1
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         bar.close()
         robot.disconnect()  # the robot stops before anything else
-        if recorder is not None:
-            started = time.monotonic()
-            recorder.close()  # commits and finalizes what was recorded, also after an error
-            print(f"{recorder.root}: {recorder.committed_episodes} episodes, {recorder.committed_frames} frames "
-                  f"({recorder.committed_frames * STEP_M / 1000:.2f} km), saved in {time.monotonic() - started:.0f} s")
+        if recorder is not None:  # also on an unexpected error, before its traceback
+            status = _save(recorder, status)
     return log, status
+
+
+def _save(recorder: Recorder, status: int) -> int:
+    """The final save (a signal during it exits with one line: land/recorder.py)."""
+    failed_before = recorder.failed is not None
+    started = time.monotonic()
+    try:
+        recorder.close()  # commits and finalizes what was recorded, also after an error
+    except DatasetError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return status or 1
+    if not failed_before:
+        print(f"{recorder.root}: {recorder.committed_episodes} episodes, {recorder.committed_frames} frames "
+              f"({recorder.committed_frames * STEP_M / 1000:.2f} km), saved in {time.monotonic() - started:.0f} s")
+    return status

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 import collect
-from land.dataset import FEATURES, DatasetError, Frame, Recorder, load, stretches
+from land.dataset import FEATURES, DatasetError, Frame, load, stretches
+from land.recorder import Recorder
 from land.spec import REASON_NONE
 
 from .conftest import ROOT
@@ -138,7 +139,7 @@ def test_a_long_stretch_is_committed_early_and_stitched_back(tmp_path, scene_see
 def _collector(out, *extra):
     env = dict(os.environ, HF_HUB_OFFLINE="1", PYTHONUNBUFFERED="1")
     return subprocess.Popen([sys.executable, "collect.py", "--sim", "--policy", "random", "--km", "100",
-                             "--commit-every", "0.5", "--out", str(out), *extra], cwd=ROOT, env=env,
+                             "--commit-every", "1", "--out", str(out), *extra], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 

@@ -1,0 +1,379 @@
+"""The crash-safe recorder: appends episodes to a dataset in our one format (land/dataset.py).
+
+lerobot 0.4.4 writes parquet footers and episode metadata only at finalize(), so a killed writer
+leaves a dataset that does not load. The Recorder therefore never writes into the live dataset: it
+keeps finished frames in memory and writes them, on a background thread, into a staging copy (hard
+links to the live dataset's immutable parquet files, real copies of the few files lerobot
+rewrites), finalizes it and swaps it with the live directory in one atomic rename. At any instant
+the live directory is a complete, finalized dataset.
+
+The promises, each tested (tests/test_recorder.py) and measured (benchmarks/kill_collect.py):
+- One writer per dataset: an OS lock (`.NAME.writer`, flock) held for the whole recording; only
+  its holder cleans up what a killed writer left. Readers (land.dataset.load) never change
+  anything and read the last commit whole: the swap waits while one holds `.NAME.lock` shared.
+- A kill -9 loses at most the frames of the last 2 x `commit_every_s` seconds. lerobot's writer is
+  slower than the simulator (70-230 frames/s against 600-1500), so the producer waits for it: a
+  batch is handed over when it is `commit_every_s` old or when it holds as many frames as the
+  writer, at its measured speed, can commit in half that time. On a robot (2 frames/s) nothing
+  ever waits.
+- A failed write (a full disk, a vanished drive) or a signal during the final save leaves the last
+  commit intact and says so in one line.
+"""
+
+import contextlib
+import ctypes
+import fcntl
+import os
+import shutil
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .dataset import FEATURES, FPS, TASK, DatasetError, Frame, check_files, check_schema, quiet_datasets, \
+    read_info, repo_id_for, sibling
+
+INITIAL_FRAMES_PER_S = 50.0  # the writer's speed assumed until a batch has been timed (measured: 70-230)
+BATCH_TIME_SHARE = 0.5  # a batch should take at most this share of commit_every_s to write
+MIN_BATCH = 16  # frames: below this the fixed cost of a commit dominates
+
+
+class _WriterLock:
+    """An exclusive flock on `.NAME.writer`, held until release() or the process ends (a kill frees it)."""
+
+    def __init__(self, root: Path):
+        self.fd = os.open(sibling(root, "writer"), os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(self.fd, 32, 0).decode(errors="replace").strip() or "?"
+            os.close(self.fd)
+            raise DatasetError(f"{root} is being recorded by another program (pid {holder}): "
+                               "one writer per dataset; wait for it or choose another --out") from None
+        os.ftruncate(self.fd, 0)
+        os.pwrite(self.fd, str(os.getpid()).encode(), 0)
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)  # closing the descriptor drops the flock
+            self.fd = None
+
+
+@contextlib.contextmanager
+def _no_readers(root: Path):
+    """Hold `.NAME.lock` exclusively: no reader is between its first and last file of the snapshot."""
+    fd = os.open(sibling(root, "lock"), os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+def _exchange(a: Path, b: Path) -> None:
+    """Atomically swap two directories (Linux renameat2 RENAME_EXCHANGE); elsewhere two renames."""
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        if hasattr(libc, "renameat2"):
+            at_fdcwd, rename_exchange = -100, 2
+            if libc.renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+                return
+    # Not atomic: a crash between the renames leaves `b` at `previous`, which _recover() puts back.
+    previous = sibling(b, "previous")
+    os.rename(b, previous)
+    os.rename(a, b)
+    os.rename(previous, a)
+
+
+def _recover(root: Path) -> None:
+    """Undo what a killed recorder left behind: a half-written staging copy, a half-done swap.
+    Only the holder of the writer lock may call this."""
+    staging, previous = sibling(root, "staging"), sibling(root, "previous")
+    if previous.exists():
+        if not root.exists() and staging.exists():
+            os.rename(staging, root)  # the swap had finalized staging, then died between renames
+        shutil.rmtree(previous, ignore_errors=True)
+    shutil.rmtree(staging, ignore_errors=True)
+
+
+_REWRITTEN = {"meta/info.json", "meta/stats.json", "meta/tasks.parquet"}  # lerobot rewrites these in place
+
+
+def _clone(src: Path, dst: Path) -> None:
+    """Hard-link copy of a dataset; the files lerobot rewrites in place are copied for real."""
+    for path in src.rglob("*"):
+        rel = path.relative_to(src)
+        target = dst / rel
+        if path.is_dir():
+            target.mkdir(parents=True, exist_ok=True)
+        elif rel.as_posix() in _REWRITTEN or rel.parts[0] == "images":
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(path, target)
+        else:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.link(path, target)
+
+
+def _sigint_deferred():
+    """Hold SIGINT (Ctrl-C) until the block is done; threads started inside never receive it."""
+    main = threading.current_thread() is threading.main_thread() and hasattr(signal, "pthread_sigmask")
+
+    @contextlib.contextmanager
+    def block():
+        if main:
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            yield
+        finally:
+            if main:
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+    return block()
+
+
+def _why(e: BaseException) -> str:
+    return e.strerror if isinstance(e, OSError) and e.strerror else f"{type(e).__name__}: {e}"
+
+
+class Recorder:
+    """Appends episodes to a LeRobot dataset at `root`, crash-safe (see the module docstring).
+
+    add(frame) appends to the current episode; end_episode() closes it; close() commits the rest.
+    Every error is a DatasetError with a one-line message that says what the dataset still holds.
+    """
+
+    def __init__(self, root, resume: bool = False, commit_every_s: float = 20.0, max_buffer: int = 3000,
+                 robot_type: str = "sim2d"):
+        if not commit_every_s > 0:  # also refuses nan
+            raise DatasetError(f"commit interval must be a positive number of seconds, got {commit_every_s}")
+        self.root = Path(root).resolve()
+        self.staging = sibling(self.root, "staging")
+        self.commit_every_s, self.max_buffer = commit_every_s, max_buffer
+        self.committed_frames = self.committed_episodes = 0
+        self.failed: DatasetError | None = None  # the first write that failed; nothing is written after it
+        try:
+            self.root.parent.mkdir(parents=True, exist_ok=True)
+            self._lock = _WriterLock(self.root)
+        except OSError as e:
+            raise DatasetError(f"cannot record into {self.root}: {_why(e)}") from None
+        try:
+            self.dataset = self._open(resume, robot_type)
+        except BaseException as e:
+            shutil.rmtree(self.staging, ignore_errors=True)
+            self._lock.release()
+            if isinstance(e, OSError):
+                raise DatasetError(f"cannot record into {self.root}: {_why(e)}; nothing in it was changed") from None
+            raise
+        self._episodes: list[tuple[bool, list[Frame]]] = []  # finished, not yet committed: (continued, frames)
+        self._current: list[Frame] = []
+        self._continued = False  # the current episode continues a stretch committed early
+        self._last_commit = self._current_since = time.monotonic()
+        self.batch_cap = min(max_buffer, max(MIN_BATCH, int(INITIAL_FRAMES_PER_S * BATCH_TIME_SHARE * commit_every_s)))
+        self._in_flight = 0  # frames handed to the writer, not yet committed
+        self._worker: threading.Thread | None = None
+        self._done = threading.Event()
+        self._error: BaseException | None = None
+        self._closed = False
+
+    def _open(self, resume: bool, robot_type: str):
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        quiet_datasets()
+        _recover(self.root)
+        if self.root.exists() and not resume:
+            raise DatasetError(f"{self.root} already exists: pass --resume to append to it, or choose another path")
+        if resume and not self.root.exists():
+            raise DatasetError(f"--resume: {self.root} does not exist")
+        if not resume:
+            return LeRobotDataset.create(repo_id_for(self.root), fps=FPS, features=FEATURES, root=self.staging,
+                                         robot_type=robot_type, use_videos=False, image_writer_threads=2)
+        check_schema(read_info(self.root)["features"], self.root)
+        check_files(self.root)
+        _clone(self.root, self.staging)
+        dataset = LeRobotDataset(repo_id_for(self.root), root=self.staging)
+        dataset.start_image_writer(num_processes=0, num_threads=2)
+        self.committed_frames = dataset.meta.total_frames
+        self.committed_episodes = dataset.meta.total_episodes
+        return dataset
+
+    # frames ----------------------------------------------------------------------------------
+    def add(self, frame: Frame) -> None:
+        if not self._current:
+            self._current_since = time.monotonic()
+        self._current.append(frame)
+        if frame.disengaged:
+            self.end_episode()
+        elif len(self._current) >= self.batch_cap or time.monotonic() - self._current_since > self.commit_every_s:
+            self._split()  # a long stretch: commit what there is, continue in a new episode
+
+    def end_episode(self) -> None:
+        if self._current:
+            self._episodes.append((self._continued, self._current))
+        self._current, self._continued = [], False
+        if time.monotonic() - self._last_commit > self.commit_every_s or self.buffered >= self.batch_cap:
+            self.commit()
+
+    def _split(self) -> None:
+        self._episodes.append((self._continued, self._current))
+        self._current, self._continued = [], True
+        self.commit()
+
+    @property
+    def buffered(self) -> int:
+        """Frames recorded and not yet handed to the writer."""
+        return sum(len(frames) for _, frames in self._episodes) + len(self._current)
+
+    @property
+    def unsaved(self) -> int:
+        """Frames recorded and not yet in the live dataset."""
+        return self.buffered + self._in_flight
+
+    # commits ---------------------------------------------------------------------------------
+    def commit(self, wait: bool = False) -> None:
+        """Hand the finished episodes to the writer thread (waits for the previous batch first)."""
+        self._join()
+        with _sigint_deferred():  # a Ctrl-C here must neither drop nor double a batch
+            batch, self._episodes = self._episodes, []
+            self._last_commit = time.monotonic()
+            if batch:
+                self._in_flight = sum(len(frames) for _, frames in batch)
+                self._done = threading.Event()
+                self._worker = threading.Thread(target=self._write, args=(batch, self._done, self._closed),
+                                                daemon=True)
+                self._worker.start()
+        if wait:
+            self._join()
+
+    def _join(self) -> None:
+        if self.failed is not None:
+            raise self.failed
+        # Wait on an Event, not Thread.join(): a KeyboardInterrupt inside join() can leave the thread
+        # marked finished while it still runs (CPython gh-90882), and a second writer would start.
+        if self._worker is not None:
+            while not self._done.wait(0.1):
+                pass
+            self._worker = None
+        if self._error is not None:
+            lost = self._in_flight + self.buffered
+            self._episodes, self._current, self._in_flight = [], [], 0
+            self.failed = DatasetError(
+                f"cannot write {self.root} ({_why(self._error)}): it keeps its last commit, "
+                f"{self.committed_episodes} episodes and {self.committed_frames} frames; {lost} newer frames "
+                "were not saved")
+            self._error = None
+            raise self.failed
+        self._in_flight = 0
+
+    def _write(self, batch, done: threading.Event, final: bool) -> None:
+        try:
+            quiet_datasets()  # lerobot's own loaders switch the bars back on when they finish
+            started = time.monotonic()
+            ds = self.dataset
+            for continued, frames in batch:
+                for f in frames:
+                    ds.add_frame({
+                        "observation.image": f.image,
+                        "observation.state": np.asarray(f.pose, np.float32),
+                        "action": np.array([f.heading_change, f.speed], np.float32),
+                        "disengaged": np.array([int(f.disengaged)]),
+                        "reason": np.array([f.reason]),
+                        "continued": np.array([int(continued)]),
+                        "scene_seed": np.array([f.scene_seed]),
+                        "task": TASK,
+                    })
+                ds.save_episode()
+            frames_done = time.monotonic()
+            ds.finalize()
+            os.sync()  # on disk before it becomes the live dataset (power loss, not just kill -9)
+            with _no_readers(self.root):
+                if self.root.exists():
+                    _exchange(self.staging, self.root)
+                    shutil.rmtree(self.staging)  # now the previous snapshot
+                else:
+                    os.rename(self.staging, self.root)
+            self.committed_frames = ds.meta.total_frames
+            self.committed_episodes = ds.meta.total_episodes
+            if not final:
+                self._reopen()
+            self._pace(sum(len(frames) for _, frames in batch), frames_done - started, time.monotonic() - frames_done)
+        except BaseException as e:  # surfaced to the recording thread at the next commit
+            self._error = e
+        finally:
+            done.set()
+
+    def _reopen(self) -> None:
+        """Continue appending: a fresh staging copy, and the writer put back into the state lerobot
+        leaves it in when it reopens a dataset to resume (new data and episode files), without
+        reloading the frames. Its parquet writers were closed by finalize()."""
+        from lerobot.datasets.utils import load_episodes
+
+        _clone(self.root, self.staging)
+        ds = self.dataset
+        ds.latest_episode = None
+        ds.meta.latest_episode = None
+        ds.meta.episodes = load_episodes(self.staging)
+
+    def _pace(self, frames: int, frames_s: float, fixed_s: float) -> None:
+        """The next batch's size: what the writer, at the speed just measured, commits in
+        BATCH_TIME_SHARE of the commit interval (fixed costs first: finalize, sync, swap, re-clone)."""
+        per_frame = frames_s / max(frames, 1)
+        budget = BATCH_TIME_SHARE * self.commit_every_s - fixed_s
+        self.batch_cap = int(min(self.max_buffer, max(MIN_BATCH, budget / max(per_frame, 1e-6))))
+
+    def close(self) -> None:
+        """Commit everything, including an unfinished episode, and wait until it is on disk.
+
+        A signal during this final save stops it and exits with one line: the live dataset keeps
+        its last commit (a first Ctrl-C only says how much is left; a second one, SIGTERM or SIGHUP
+        stop)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if self.failed is None:
+                if self._current:
+                    self._episodes.append((self._continued, self._current))
+                    self._current = []
+                with self._final_save_signals():
+                    self.commit(wait=True)
+        finally:
+            if self._worker is None:  # a writer still running owns the staging copy
+                with contextlib.suppress(Exception):
+                    self.dataset.stop_image_writer()
+                shutil.rmtree(self.staging, ignore_errors=True)
+            self._lock.release()
+
+    @contextlib.contextmanager
+    def _final_save_signals(self):
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        asked = []
+
+        def stop(signum, _frame):
+            if signum == signal.SIGINT and not asked:
+                asked.append(signum)
+                print(f"\nstill saving the last {self.unsaved} frames to {self.root}; Ctrl-C again to stop now "
+                      f"and keep only its last commit ({self.committed_frames} frames)", file=sys.stderr, flush=True)
+                return
+            print(f"\nstopped during the final save ({signal.Signals(signum).name}): {self.root} keeps its last "
+                  f"commit, {self.committed_episodes} episodes and {self.committed_frames} frames; "
+                  f"{self.unsaved} newer frames were not saved", file=sys.stderr, flush=True)
+            os._exit(128 + signum)  # the writer thread dies with the process; the live directory is whole
+
+        wanted = [s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s]
+        previous = {s: signal.signal(s, stop) for s in wanted}
+        try:
+            yield
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
