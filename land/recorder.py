@@ -22,8 +22,10 @@ The promises, each tested (tests/test_recorder.py) and measured (benchmarks/kill
 
 import contextlib
 import ctypes
+import errno
 import fcntl
 import os
+import re
 import shutil
 import signal
 import sys
@@ -134,8 +136,17 @@ def _sigint_deferred():
     return block()
 
 
-def _why(e: BaseException) -> str:
-    return e.strerror if isinstance(e, OSError) and e.strerror else f"{type(e).__name__}: {e}"
+def _why(e: BaseException, where: Path) -> str:
+    """The cause in a few words. pyarrow's OSErrors carry the errno only in their text, and PIL says
+    "image file is truncated" for a PNG cut short by a full disk, so the free space is asked too."""
+    code = getattr(e, "errno", None) or re.search(r"\[errno (\d+)\]", str(e), re.IGNORECASE)
+    code = int(code.group(1)) if isinstance(code, re.Match) else code
+    with contextlib.suppress(OSError):
+        if shutil.disk_usage(where).free < 1 << 20:
+            code = errno.ENOSPC
+    if code == errno.ENOSPC:
+        return "no space left on the disk"
+    return os.strerror(code) if code else f"{type(e).__name__}: {e}"
 
 
 class Recorder:
@@ -158,14 +169,14 @@ class Recorder:
             self.root.parent.mkdir(parents=True, exist_ok=True)
             self._lock = _WriterLock(self.root)
         except OSError as e:
-            raise DatasetError(f"cannot record into {self.root}: {_why(e)}") from None
+            raise DatasetError(f"cannot record into {self.root}: {_why(e, self.root.parent)}") from None
         try:
             self.dataset = self._open(resume, robot_type)
         except BaseException as e:
             shutil.rmtree(self.staging, ignore_errors=True)
             self._lock.release()
             if isinstance(e, OSError):
-                raise DatasetError(f"cannot record into {self.root}: {_why(e)}; nothing in it was changed") from None
+                raise DatasetError(f"cannot record into {self.root}: {_why(e, self.root.parent)}; nothing in it was changed") from None
             raise
         self._episodes: list[tuple[bool, list[Frame]]] = []  # finished, not yet committed: (continued, frames)
         self._current: list[Frame] = []
@@ -260,7 +271,7 @@ class Recorder:
             lost = self._in_flight + self.buffered
             self._episodes, self._current, self._in_flight = [], [], 0
             self.failed = DatasetError(
-                f"cannot write {self.root} ({_why(self._error)}): it keeps its last commit, "
+                f"cannot write {self.root} ({_why(self._error, self.root.parent)}): it keeps its last commit, "
                 f"{self.committed_episodes} episodes and {self.committed_frames} frames; {lost} newer frames "
                 "were not saved")
             self._error = None
@@ -338,13 +349,27 @@ class Recorder:
                     self._episodes.append((self._continued, self._current))
                     self._current = []
                 with self._final_save_signals():
+                    if self.unsaved and threading.current_thread() is threading.main_thread():
+                        print(f"saving the last {self.unsaved} frames to {self.root}", file=sys.stderr, flush=True)
                     self.commit(wait=True)
         finally:
             if self._worker is None:  # a writer still running owns the staging copy
-                with contextlib.suppress(Exception):
-                    self.dataset.stop_image_writer()
+                self._discard_writer()
                 shutil.rmtree(self.staging, ignore_errors=True)
             self._lock.release()
+
+    def _discard_writer(self) -> None:
+        """Stop lerobot's writers without letting them write: after a failure their destructors would
+        flush buffered episode metadata into a new file in the staging copy."""
+        ds = self.dataset
+        with contextlib.suppress(Exception):
+            ds.stop_image_writer()
+        ds.meta.metadata_buffer = []
+        for owner in (ds, ds.meta):
+            if getattr(owner, "writer", None) is not None:
+                with contextlib.suppress(Exception):
+                    owner.writer.close()
+                owner.writer = None
 
     @contextlib.contextmanager
     def _final_save_signals(self):
