@@ -100,6 +100,10 @@ def test_a_dataset_with_another_schema_is_refused_and_left_untouched(tmp_path, c
 
 @pytest.mark.parametrize("argv, message", [
     (["--km", "-1"], "must be positive"),
+    (["--km", "nan"], "must be positive and finite"),
+    (["--commit-every", "0"], "at least 1 second"),
+    (["--commit-every", "-5"], "at least 1 second"),
+    (["--commit-every", "nan"], "at least 1 second"),
     (["--policy", "warp"], "unknown policy"),
     (["--scene-length", "10"], "at least 50 m"),
 ])
