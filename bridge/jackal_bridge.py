@@ -71,18 +71,22 @@ class Bridge:
         self.estop = status.driver_external_stop_stopped or not status.drivers_active
 
     def spin(self) -> None:
-        rate, moving = rospy.Rate(self.side.state_hz), False
+        rate, moving = rospy.Rate(1.0 / self.side.loop_s), False  # the period the watchdog counts on
+        read_at = time.monotonic()
         try:
             while not rospy.is_shutdown():
-                now = time.monotonic()
-                self.link.write(self.side.receive(self.link.read(self.link.in_waiting), now))
-                speed, yaw_rate = self.side.velocity(now, self.engaged)
+                now, engaged = time.monotonic(), self.engaged  # one reading: /joy's callback may flip it
+                # What this read gets arrived after the previous read: stamped with that time, a
+                # Command's watchdog counts from no later than its arrival.
+                self.link.write(self.side.receive(self.link.read(self.link.in_waiting), read_at))
+                read_at = now
+                speed, yaw_rate = self.side.velocity(now, engaged)
                 if speed or yaw_rate or moving:  # while moving, and once more at zero: the stop
                     self.drive(speed, yaw_rate)
                 moving = bool(speed or yaw_rate)
                 status = (P.STATUS_ESTOP if self.estop else 0) | (
                     P.STATUS_ODOMETRY_STALE if now - self.odometry_time > ODOMETRY_STALE_S else 0)
-                frame = self.side.state_frame(now, self.engaged, self.odometry, self.pose, status)
+                frame = self.side.state_frame(now, engaged, self.odometry, self.pose, status)
                 if frame:
                     self.link.write(frame)
                 rate.sleep()

@@ -68,11 +68,58 @@ def test_the_watchdog_stops_the_robot_and_heartbeats_do_not_restart_it():
     side = RobotSide(watchdog_s=0.3)
     _session(side)
     side.receive(P.encode(P.Command(1, 1.0, 0.4)), 0.0)
-    assert side.velocity(0.1, engaged=False) == (0.0, 0.0)  # the person has the robot
-    assert side.velocity(0.2, engaged=True) == (1.0, np.float32(0.4))
+    assert side.velocity(0.0, engaged=True) == (1.0, np.float32(0.4))
     side.receive(P.encode(P.Heartbeat(2)), 0.25)
     assert side.velocity(0.31, engaged=True) == (0.0, 0.0) and side.watchdog_stops == 1
     assert P.Parser().feed(side.state_frame(0.31, True, 1.0, (0, 0, 0)))[0].status & P.STATUS_WATCHDOG
+
+
+def test_a_replayed_or_reordered_command_is_dropped_and_does_not_feed_the_watchdog():
+    side = RobotSide(watchdog_s=0.3)
+    _session(side)
+    command = P.encode(P.Command(5, 1.0, 0.0))
+    side.receive(command, 0.0)
+    assert side.velocity(0.0, engaged=True) == (1.0, 0.0)
+    side.receive(command + P.encode(P.Command(4, 1.0, 0.0)), 0.2)  # the same one again, and an older one
+    assert side.stale_commands == 2 and side.commands == 1
+    assert side.velocity(0.31, engaged=True) == (0.0, 0.0)  # stopped 0.3 s after the only real command
+    assert P.Parser().feed(side.state_frame(0.31, True, 0.0, (0, 0, 0)))[0].rx_errors == 2  # reported
+    # Newer means less than half the 16-bit circle ahead, across the wrap too.
+    for seq, accepted in [(30000, True), (62000, True), (65535, True), (2, True), (40000, False), (3, True)]:
+        side.receive(P.encode(P.Command(seq, 0.5, 0.0)), 1.0)
+        assert (side.command_seq == seq) == accepted, seq
+    _session(side, 1.1)  # a new session starts counting afresh
+    side.receive(P.encode(P.Command(1, 0.7, 0.0)), 1.1)
+    assert side.velocity(1.1, engaged=True) == (np.float32(0.7), 0.0)
+
+
+def test_a_command_that_came_while_disengaged_is_never_driven():
+    side = RobotSide(watchdog_s=0.3)
+    _session(side)
+    side.receive(P.encode(P.Command(1, 1.0, 0.0)), 0.0)
+    assert side.velocity(0.0, engaged=True) == (1.0, 0.0)
+    assert side.velocity(0.02, engaged=False) == (0.0, 0.0)  # the person takes over ...
+    assert side.velocity(0.04, engaged=True) == (0.0, 0.0)  # ... and re-engages within the watchdog
+    side.receive(P.encode(P.Command(2, 1.0, 0.0)), 0.05)
+    assert side.velocity(0.06, engaged=False) == (0.0, 0.0)
+    side.receive(P.encode(P.Command(3, 1.0, 0.0)), 0.07)  # sent while the person drives
+    assert side.velocity(0.08, engaged=True) == (0.0, 0.0)  # not driven after re-engaging
+    side.receive(P.encode(P.Command(4, 1.0, 0.1)), 0.09)  # only a command after re-engagement is
+    assert side.velocity(0.10, engaged=True) == (1.0, np.float32(0.1))
+    assert side.watchdog_stops == 0  # the person stopped it, not the watchdog
+
+
+def test_the_watchdog_stops_the_motion_within_its_time_at_any_phase_of_the_loop():
+    period = 1.0 / P.STATE_HZ
+    for received in np.linspace(0.0, period, 9):  # the command's arrival, relative to the loop's ticks
+        side = RobotSide(watchdog_s=0.3)
+        _session(side)
+        side.receive(P.encode(P.Command(1, 1.0, 0.0)), received)
+        ticks = np.arange(np.ceil(received / period), 40) * period
+        driving = [t for t in ticks if side.velocity(t, engaged=True) != (0.0, 0.0)]
+        motion_ends = driving[-1] + period  # a tick's decision holds until the next tick
+        assert received + 0.3 - period - 1e-9 <= motion_ends <= received + 0.3 + 1e-9, (received, motion_ends)
+        assert side.watchdog_stops == 1
 
 
 def test_commands_are_clamped_to_the_robots_limits():
