@@ -6,16 +6,21 @@ parses the robot's State stream and sends the heartbeat; get_observation() waits
 state. A heading change a (rad over the next 0.5 m) is driven as yaw rate a * v / 0.5 at speed v.
 
 Every failure of the link is a ConnectionError with a one-line message: a wrong port, no
-handshake, a protocol mismatch, a stalled link, a vanished port. disconnect() sends the robot a
-stop; the scripts call it in `finally` (Ctrl-C, any error), and it also runs at interpreter exit.
+handshake, a protocol mismatch, a stalled link, a vanished port. A robot that reports something
+impossible (a non-finite or implausible State) or that is not hearing the laptop (held still by its
+watchdog while commands go out, or rejecting many of the laptop's frames) is a RobotFault, also a
+ConnectionError. disconnect() sends the robot a stop; the scripts call it in `finally` (Ctrl-C, any
+error), and it also runs at interpreter exit.
 """
 
 import atexit
 import errno
 import itertools
+import math
 import sys
 import threading
 import time
+from collections import deque
 
 import numpy as np
 import serial
@@ -26,12 +31,21 @@ from .robot import Observation
 from .spec import REASON_HUMAN, REASON_NONE, SPEED_MPS, STEP_M, TURN_LIMIT
 
 MAX_SPEED = 2.0  # m/s, the Jackal's top speed
+# A State may move the robot at most MAX_SPEED * (time since the reference State + JUMP_SLACK_S):
+# the bridge's odometry may lag by up to 0.5 s before it says ODOMETRY_STALE, and states queue up.
+JUMP_SLACK_S = 1.0
+WATCHDOG_GRACE_S = 1.0  # WATCHDOG this long after a Command went out: the robot is not hearing us
+RX_ERRORS_MAX, RX_ERRORS_WINDOW_S = 10, 1.0  # more frames rejected than this within the window: a broken line
 WARN_STATUS = P.STATUS_ESTOP | P.STATUS_ODOMETRY_STALE  # worth telling the person about
 READ_TIMEOUT_S = 0.02  # the reader thread wakes at least this often to keep the heartbeat going
 OPEN_HINTS = {
     errno.ENOENT: "no such port (is the robot's serial cable plugged in?)",
     errno.EACCES: "permission denied (join the dialout group: sudo usermod -aG dialout $USER, then log in again)",
 }
+
+
+class RobotFault(ConnectionError):
+    """The robot reported something impossible, or is not hearing the laptop: the run ends."""
 
 
 class Jackal:
@@ -44,9 +58,9 @@ class Jackal:
         self.baudrate = baudrate
         self.handshake_timeout_s, self.stall_timeout_s = handshake_timeout_s, stall_timeout_s
         self.serial = self.camera = self.handshake = None
-        self._seqs = itertools.count(1)  # shared by the heartbeat thread: next() is atomic
+        self._seqs = itertools.count(1)  # shared with the heartbeat thread; taken under _write_lock
         self._arrived = threading.Condition()
-        self._write_lock = threading.Lock()
+        self._write_lock = threading.RLock()  # _send holds it around _write, which takes it too
         self._closing = threading.Event()
         self._reader: threading.Thread | None = None
         self._new_session()
@@ -59,7 +73,13 @@ class Jackal:
         self._fresh = False  # a state arrived that no observation has used yet
         self._disengagements = self._disengagements_seen = 0  # switch flips counted by the reader
         self._engaged = False  # as the last observation reported it
-        self._error: str | None = None
+        self._error: ConnectionError | None = None  # raised by the next get_observation / send_action
+        self._reference: tuple | None = None  # (time, odometry, x, y) of the last State with fresh odometry
+        self._unanswered_since: float | None = None  # first Command sent since the last State without WATCHDOG
+        self._rx_errors: int | None = None  # the robot's last rx_errors
+        self._rx_total = self._rx_warned = 0  # rejected frames this session, and up to the last warning
+        self._rx_warned_at = float("-inf")
+        self._rx_recent: deque = deque()  # (time, _rx_total) over the last RX_ERRORS_WINDOW_S
 
     @property
     def is_connected(self) -> bool:
@@ -143,7 +163,8 @@ class Jackal:
             raise ConnectionError(f"lost the robot on {self.port}: {e}") from None
 
     def _send(self, kind, *fields) -> None:
-        self._write(P.encode(kind(next(self._seqs) & 0xFFFF, *fields)))
+        with self._write_lock:  # seq taken under the lock: frames leave in seq order (the robot drops older ones)
+            self._write(P.encode(kind(next(self._seqs) & 0xFFFF, *fields)))
 
     def _read_loop(self) -> None:
         next_heartbeat = 0.0
@@ -153,15 +174,24 @@ class Jackal:
                     self._send(P.Heartbeat)
                     next_heartbeat = time.monotonic() + P.HEARTBEAT_S
                 for message in self.parser.feed(self._read_serial()):
-                    if isinstance(message, P.State):
-                        self._on_state(message)
+                    if isinstance(message, P.State) and self._error is None:  # after a fault, believe nothing
+                        self._on_state(message, time.monotonic())
         except ConnectionError as e:
             if not self._closing.is_set():
-                with self._arrived:
-                    self._error = str(e)
-                    self._arrived.notify_all()
+                self._fail(e)
 
-    def _on_state(self, state: P.State) -> None:
+    def _fail(self, error: ConnectionError) -> None:
+        with self._arrived:
+            self._error = error
+            self._arrived.notify_all()
+
+    def _on_state(self, state: P.State, now: float) -> None:
+        why = self._implausible(state, now) or self._not_hearing(state, now)
+        if why:
+            self._fail(RobotFault(f"{self.port}: {why}"))
+            return
+        if self._reference is None or not state.status & P.STATUS_ODOMETRY_STALE:
+            self._reference = (now, state.odometry, state.x, state.y)  # stale odometry may catch up later
         risen = state.status & ~self.status & WARN_STATUS
         for bit, name in P.STATUS_NAMES.items():
             if risen & bit:
@@ -170,8 +200,53 @@ class Jackal:
         with self._arrived:
             if self._state is not None and self._state.engaged and not state.engaged:
                 self._disengagements += 1  # counted here: an observation may come several states later
-            self._state, self._state_time, self._fresh = state, time.monotonic(), True
+            self._state, self._state_time, self._fresh = state, now, True
             self._arrived.notify_all()
+
+    def _implausible(self, state: P.State, now: float) -> str | None:
+        """Why `state` cannot be true, or None: finite fields, no more motion than the robot can drive."""
+        fields = {"odometry": state.odometry, "x": state.x, "y": state.y, "yaw": state.yaw}
+        bad = [f"{name} {value}" for name, value in fields.items() if not math.isfinite(value)]
+        if bad:
+            return f"the robot sent a non-finite state ({', '.join(bad)})"
+        if abs(state.yaw) > math.pi + 1e-3:
+            return f"the robot sent yaw {state.yaw:.3f} rad, outside [-pi, pi]"
+        if self._state is not None and state.odometry < self._state.odometry:
+            return f"the robot's odometry went backwards, {self._state.odometry:.3f} -> {state.odometry:.3f} m"
+        if self._reference is None:
+            return None
+        then, odometry, x, y = self._reference
+        limit = MAX_SPEED * (now - then + JUMP_SLACK_S)
+        for what, jump in (("odometry", state.odometry - odometry), ("pose", math.hypot(state.x - x, state.y - y))):
+            if jump > limit:
+                return (f"the robot's {what} jumped {jump:.1f} m in {now - then:.2f} s, more than {limit:.1f} m "
+                        f"(its top speed {MAX_SPEED} m/s for that time plus {JUMP_SLACK_S} s)")
+        return None
+
+    def _not_hearing(self, state: P.State, now: float) -> str | None:
+        """Why the robot is evidently not getting the laptop's frames, or None; warns of rejected frames."""
+        with self._arrived:
+            if not (state.engaged and state.status & P.STATUS_WATCHDOG):
+                self._unanswered_since = None  # it drives our commands, or the person has it
+            elif self._unanswered_since is not None and now - self._unanswered_since > WATCHDOG_GRACE_S:
+                return (f"the robot stayed held still by its watchdog for {now - self._unanswered_since:.1f} s "
+                        f"while this laptop sent commands: it is not receiving them (rx_errors {state.rx_errors})")
+        if self._rx_errors is not None:
+            self._rx_total += (state.rx_errors - self._rx_errors) & 0xFFFF  # the counter wraps at 65536
+        self._rx_errors = state.rx_errors
+        self._rx_recent.append((now, self._rx_total))
+        while now - self._rx_recent[0][0] > RX_ERRORS_WINDOW_S:
+            self._rx_recent.popleft()
+        recent = self._rx_total - self._rx_recent[0][1]
+        if recent > RX_ERRORS_MAX:
+            return (f"the robot rejected {recent} frames from this laptop within {RX_ERRORS_WINDOW_S:.1f} s: "
+                    "the line corrupts what the laptop sends (check the cable, the baud rate, the ground)")
+        if self._rx_total > self._rx_warned and now - self._rx_warned_at >= 1.0:  # at most a line a second
+            n = self._rx_total - self._rx_warned
+            print(f"robot on {self.port}: rejected {n} frame{'s' if n > 1 else ''} from this laptop "
+                  f"(rx_errors {state.rx_errors})", file=sys.stderr)
+            self._rx_warned, self._rx_warned_at = self._rx_total, now
+        return None
 
     # --- the robot interface ------------------------------------------------------------------
     def get_observation(self) -> Observation:
@@ -182,12 +257,12 @@ class Jackal:
             while not (self._fresh or self._error):
                 remaining = self._state_time + self.stall_timeout_s - time.monotonic()
                 if remaining <= 0:
-                    self._error = (f"no state from the robot on {self.port} for {self.stall_timeout_s:.1f} s: "
-                                   "the link stalled")
+                    self._error = ConnectionError(f"no state from the robot on {self.port} for "
+                                                  f"{self.stall_timeout_s:.1f} s: the link stalled")
                     break
                 self._arrived.wait(remaining)
             if self._error:
-                raise ConnectionError(self._error)
+                raise self._error
             state, self._fresh = self._state, False
             flipped = self._disengagements > self._disengagements_seen
             self._disengagements_seen = self._disengagements
@@ -202,9 +277,17 @@ class Jackal:
 
     def send_action(self, heading_change: float) -> None:
         """Drive on at `speed`, turning `heading_change` rad over the next 0.5 m."""
-        turn = min(max(float(heading_change), -TURN_LIMIT), TURN_LIMIT)
-        if not (self._engaged and self._state.engaged):
-            return  # the person is driving: nothing autonomous goes out
+        heading_change = float(heading_change)
+        if not math.isfinite(heading_change):  # clamping would turn inf into a full turn, and nan stays nan
+            raise ValueError(f"refusing to send {self.port} a non-finite heading change ({heading_change})")
+        turn = min(max(heading_change, -TURN_LIMIT), TURN_LIMIT)
+        with self._arrived:
+            if self._error:
+                raise self._error  # after a fault nothing but disconnect()'s stop goes out
+            if not (self._engaged and self._state.engaged):
+                return  # the person is driving: nothing autonomous goes out
+            if self._unanswered_since is None:
+                self._unanswered_since = time.monotonic()
         self._send(P.Command, self.speed, turn * self.speed / STEP_M)
 
 

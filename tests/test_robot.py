@@ -16,10 +16,11 @@ import pytest
 import serial
 
 from land import protocol as P
-from land.dataset import Recorder, load
+from land.dataset import load
 from land.drive import drive
-from land.jackal import Jackal
+from land.jackal import Jackal, RobotFault
 from land.policies import Straight
+from land.recorder import Recorder
 from land.spec import REASON_HUMAN, STEP_M
 from tools.jackal_emulator import JackalEmulator
 
@@ -166,6 +167,147 @@ def test_a_laptop_that_dies_mid_command_leaves_the_robot_stopped():
         link.reset_input_buffer()
         time.sleep(0.1)
         assert link.in_waiting == 0  # outside a session the robot sends nothing
+        link.close()
+
+
+def impossible(kind: str, emulator: JackalEmulator) -> P.State:
+    """A State with a valid checksum that cannot be true, made from where the emulated robot is now."""
+    odometry, x, y, yaw = emulator.odometry, emulator.x, emulator.y, emulator.yaw
+    odometry, x, yaw = {"odometry jumps 1000 km": (odometry + 1e6, x, yaw),
+                        "odometry goes backwards": (odometry - 0.5, x, yaw),
+                        "pose jumps 100 m": (odometry, x + 100.0, yaw),
+                        "yaw is infinite": (odometry, x, float("inf")),
+                        "yaw is 10 rad": (odometry, x, 10.0)}[kind]
+    return P.State(0, 0, True, odometry, x, y, yaw, 0, 0)
+
+
+def in_time(policy, timeout_s=10.0):
+    """`policy`, failing the test instead of driving on for ever (the code before the fix did)."""
+    started = time.monotonic()
+
+    def guarded(obs):
+        assert time.monotonic() - started < timeout_s, "the laptop drove on"
+        return policy(obs)
+    return guarded
+
+
+@pytest.mark.parametrize("kind", ["odometry jumps 1000 km", "odometry goes backwards", "pose jumps 100 m",
+                                  "yaw is infinite", "yaw is 10 rad"])
+def test_an_impossible_state_ends_the_drive_with_a_robot_fault(still, kind):
+    emulator = JackalEmulator()
+    expected = {"odometry jumps 1000 km": "odometry jumped 1000000.0 m", "odometry goes backwards": "went backwards",
+                "pose jumps 100 m": "pose jumped 100.0 m", "yaw is infinite": "non-finite state .yaw inf",
+                "yaw is 10 rad": "yaw 10.000 rad, outside"}[kind]
+    lied = []
+
+    def lie_after_a_metre(obs):
+        if obs.odometry > 1.0 and not lied:
+            lied.append(kind)
+            emulator.inject(P.encode(impossible(kind, emulator)))
+        return 0.0
+
+    with jackal_on(emulator, still) as robot:
+        with pytest.raises(RobotFault, match=f"{emulator.port}: the robot.*{expected}") as error:
+            drive(robot, in_time(lie_after_a_metre), metres=10.0)
+        assert "\n" not in str(error.value) and isinstance(error.value, ConnectionError)
+        with pytest.raises(RobotFault):  # nothing more goes out ...
+            robot.send_action(0.0)
+        robot.disconnect()  # ... but the stop
+        assert emulator.side.command.speed == 0.0
+        wait_until(lambda: emulator.speed == 0.0, 0.5)
+
+
+def test_collect_ends_on_a_non_finite_state_in_one_line_stops_the_robot_and_keeps_the_data(still, tmp_path):
+    with JackalEmulator(link_timeout_s=600.0) as emulator:  # the session (and its last command) outlives collect.py
+        command = [sys.executable, "collect.py", "--robot", emulator.port, "--camera", still, "--speed", "2.0",
+                   "--policy", "straight", "--km", "1", "--out", str(tmp_path / "out")]
+        child = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            wait_until(lambda: emulator.odometry > 2.0, 60.0)  # started, and a few frames recorded
+            emulator.inject(P.encode(P.State(0, 0, True, float("nan"), emulator.x, emulator.y, emulator.yaw, 0, 0)))
+            out, err = child.communicate(timeout=60)
+        finally:
+            child.kill()
+        assert child.returncode == 1 and "Traceback" not in err, err
+        errors = [line for line in err.splitlines() if "error" in line]
+        assert len(errors) == 1 and f"{emulator.port}: the robot sent a non-finite state (odometry nan)" in errors[0]
+        assert emulator.side.command.speed == 0.0  # the laptop's last word was a stop ...
+        assert emulator.speed == 0.0 and emulator.side.watchdog_stops == 0  # ... not left to the watchdog
+    assert "this run" not in out and len(load([tmp_path / "out"]).episode) >= 3  # what was recorded is kept
+
+
+def test_a_robot_that_stops_hearing_the_commands_ends_the_run(still):
+    emulator = JackalEmulator()
+
+    def go_deaf_after_a_metre(obs):
+        if obs.odometry > 1.0:
+            emulator.drop_commands()  # heartbeats still arrive: the session lives on, the robot stands
+        return 0.0
+
+    with jackal_on(emulator, still) as robot:
+        with pytest.raises(RobotFault, match=f"{emulator.port}: the robot stayed held still by its watchdog "
+                                             "for 1.[0-9] s while this laptop sent commands") as error:
+            drive(robot, in_time(go_deaf_after_a_metre), metres=100.0)
+        assert "\n" not in str(error.value) and emulator.side.in_session
+
+
+def test_slow_planning_holds_the_robot_still_between_steps_without_a_fault(still):
+    emulator = JackalEmulator(watchdog_s=0.3)
+
+    def slow(obs):
+        time.sleep(0.5)  # a planner slower than the watchdog: the robot stops after each command
+        return 0.0
+
+    with jackal_on(emulator, still) as robot:
+        log = drive(robot, slow, metres=2.0)
+    assert log.metres >= 2.0 and emulator.side.watchdog_stops >= 2
+
+
+def test_frames_the_robot_rejects_are_reported_in_a_line(still, capsys):
+    emulator = JackalEmulator()
+    with jackal_on(emulator, still) as robot:
+        robot.get_observation()
+        emulator.garble(3)  # three of the laptop's frames arrive with a bad checksum
+        log = drive(robot, Straight(), metres=4.0)  # about 2 s: time for the warning's second line too
+    assert log.metres >= 4.0 and emulator.side.parser.bad_frames == 3
+    warnings = [line for line in capsys.readouterr().err.splitlines() if "rejected" in line]
+    assert 1 <= len(warnings) <= 2 and all(f"robot on {emulator.port}: rejected" in w for w in warnings), warnings
+    assert warnings[-1].endswith("(rx_errors 3)")
+
+
+def test_a_line_that_corrupts_the_commands_ends_the_run(still):
+    emulator = JackalEmulator()
+    with jackal_on(emulator, still) as robot:
+        robot.get_observation()
+        emulator.garble(10_000)  # every frame from the laptop
+        with pytest.raises(RobotFault, match=f"{emulator.port}: the robot rejected [0-9]+ frames from this laptop "
+                                             "within 1.0 s") as error:
+            drive(robot, in_time(Straight()), metres=100.0)
+        assert "\n" not in str(error.value)
+
+
+def test_a_non_finite_heading_change_is_never_sent(still):
+    emulator = JackalEmulator()
+    with jackal_on(emulator, still) as robot:
+        robot.get_observation()
+        for heading_change in (float("nan"), float("inf"), -float("inf")):
+            with pytest.raises(ValueError, match=f"refusing to send {emulator.port} a non-finite heading change"):
+                robot.send_action(heading_change)
+        time.sleep(0.1)
+        assert emulator.side.commands == 0 and emulator.side.parser.bad_frames == 0  # nothing went out
+
+
+def test_a_replayed_command_keeps_neither_the_motion_nor_the_session_going():
+    with JackalEmulator(watchdog_s=0.3, link_timeout_s=0.6) as emulator:
+        link = serial.Serial(emulator.port, timeout=0.5)
+        command = P.encode(P.Command(7, 1.0, 0.0))
+        link.write(P.encode(P.Hello(P.VERSION)) + command)
+        wait_until(lambda: emulator.speed == 1.0, 0.5)
+        for _ in range(20):  # a line that echoes the laptop's last command, 1 s long
+            link.write(command)
+            time.sleep(0.05)
+        assert emulator.speed == 0.0 and emulator.side.watchdog_stops == 1
+        assert not emulator.side.in_session and emulator.side.stale_commands >= 10
         link.close()
 
 

@@ -7,7 +7,8 @@ It runs the bridge's own robot-side logic (land/robot_side.py: handshake, comman
 session), integrates the commanded motion as a unicycle, and plays the remote control's autonomy
 switch: from a schedule (disengage every so many engaged metres, re-engage after a pause, as a
 person who repositions the robot would) or from the keyboard (Enter flips it). Tests also use its
-faults: inject() bytes onto the line, corrupt() states, stall() the state stream, vanish() the port.
+faults: inject() bytes onto the line, corrupt() states, stall() the state stream, vanish() the port,
+and on the way in, garble() the laptop's frames or drop_commands() altogether.
 """
 
 import argparse
@@ -41,8 +42,9 @@ class JackalEmulator:
         self._reengage_at: float | None = None
         self._flip = False
         self._to_inject: list[bytes] = []  # list.append and pop are atomic: no lock with the tests' thread
-        self._to_corrupt = 0
-        self._stalled = self._vanish = False
+        self._to_corrupt = self._to_garble = 0
+        self._stalled = self._vanish = self._drop_commands = False
+        self._incoming = P.Parser()  # only for drop_commands(): splits what the laptop sent into messages
         self._stop = threading.Event()
         self._master, slave = os.openpty()
         tty.setraw(slave)
@@ -75,7 +77,7 @@ class JackalEmulator:
                 now = time.monotonic()
                 if readable:
                     commands = self.side.commands
-                    self._write(self.side.receive(os.read(self._master, 4096), now))
+                    self._write(self.side.receive(self._arriving(os.read(self._master, 4096)), now))
                     if not self.engaged:
                         self.commands_while_disengaged += self.side.commands - commands
                 if now >= next_tick:
@@ -84,6 +86,15 @@ class JackalEmulator:
         finally:
             os.close(self._master)
             os.close(self._slave)  # with the laptop's end closed too, the port is gone
+
+    def _arriving(self, data: bytes) -> bytes:
+        """What reaches the robot side of the laptop's bytes, with the faults asked for."""
+        if self._drop_commands:
+            data = b"".join(P.encode(m) for m in self._incoming.feed(data) if not isinstance(m, P.Command))
+        if self._to_garble and data:
+            self._to_garble -= 1
+            data = data[:-1] + bytes([data[-1] ^ 0xFF])  # the last frame's checksum no longer matches
+        return data
 
     def _write(self, data: bytes) -> None:
         try:
@@ -148,6 +159,14 @@ class JackalEmulator:
     def stall(self, stalled: bool = True) -> None:
         """Stop (or resume) the state stream, as a hung robot computer would; commands still count."""
         self._stalled = stalled
+
+    def garble(self, reads: int) -> None:
+        """Corrupt the last frame of each of the next `reads` reads from the laptop (a noisy line)."""
+        self._to_garble += reads
+
+    def drop_commands(self, dropped: bool = True) -> None:
+        """Lose (or stop losing) the laptop's Commands on the way in; Heartbeats still arrive."""
+        self._drop_commands = dropped
 
     def vanish(self) -> None:
         """The port disappears, as when the USB serial cable is pulled."""
