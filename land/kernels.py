@@ -1,14 +1,20 @@
 """The planner's fused C kernels (rollout_kernels.c): compiled once per machine, loaded with ctypes.
 
-The build is cached under ~/.cache/land (or $XDG_CACHE_HOME/land), keyed by the source, the compiler
-and the CPU, since it is compiled for this CPU (-march=native). It needs OpenMP, which it then shares
-with PyTorch (import torch first: its libgomp.so.1 is the one the library binds to). Where no C
-compiler with OpenMP works (Windows, Apple clang), `load()` returns None with one warning and the
-planner runs the same arithmetic in PyTorch ops.
+The build is cached under ~/.cache/land (or $XDG_CACHE_HOME/land), keyed by the source, the compiler,
+its flags and the CPU, since it is compiled for this CPU (-march=native; $LAND_KERNEL_MARCH names
+another target, e.g. haswell for an AVX2-only build). It needs OpenMP, which it then shares with
+PyTorch (import torch first: its libgomp.so.1 is the one the library binds to). Where no C compiler
+with OpenMP works (Windows, Apple clang), `load()` returns None with one warning and the planner runs
+the same arithmetic in PyTorch ops.
+
+Being built does not make the kernels faster on every CPU: the planner times them against its
+PyTorch ops once per machine and size (land/planner.py: choose) and keeps the verdict beside the
+build, through `read_choice` / `write_choice`.
 """
 
 import ctypes
 import hashlib
+import json
 import os
 import platform
 import shutil
@@ -21,8 +27,10 @@ from pathlib import Path
 import torch  # noqa: F401  (loaded first, so the kernels bind to its libgomp.so.1)
 
 SOURCE = Path(__file__).with_name("rollout_kernels.c")
-COMMON = ["-O3", "-shared", "-fPIC", "-fopenmp"]
-TUNED = ["-march=native", "-mprefer-vector-width=512"]  # tried first; x86 compilers only know the second
+COMMON = ["-O3", "-shared", "-fPIC", "-fopenmp", "-fno-trapping-math"]  # without it, AVX2 gcc leaves the cell scalar
+MARCH = os.environ.get("LAND_KERNEL_MARCH", "native")
+# Tried in turn: x86 compilers only know the second flag, some others not the first either.
+TUNED = ([f"-march={MARCH}", "-mprefer-vector-width=512"], [f"-march={MARCH}"], [])
 MAX_WIDTH = 64  # rollout_kernels.c's MAX_EMBEDDING and MAX_MID: the widest layers its kernels take
 
 _P, _L = ctypes.c_void_p, ctypes.c_long
@@ -41,7 +49,8 @@ def _cpu() -> str:
 
 
 def _build(compiler: str, target: Path) -> bool:
-    for flags in (COMMON + TUNED, COMMON):
+    for tuned in TUNED:
+        flags = COMMON + tuned
         with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
             out = Path(tmp) / target.name
             if subprocess.run([compiler, *flags, str(SOURCE), "-o", str(out)], capture_output=True).returncode == 0:
@@ -54,18 +63,23 @@ def _fallback(why: str) -> None:
     warnings.warn(f"{why}: the planner runs its rollout in PyTorch ops (slower)", stacklevel=3)
 
 
+def cache_dir() -> Path:
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "land"
+
+
 @cache
 def load() -> ctypes.CDLL | None:
-    """The compiled kernels, or None (with one warning) where they cannot be built."""
+    """The compiled kernels, or None (with one warning) where they cannot be built. `lib.build` is
+    the build's key: a hash of the source, the compiler and its flags, and the CPU's model and flags."""
     compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
     if compiler is None:
         return _fallback("no C compiler found")
     try:
         version = subprocess.run([compiler, "--version"], capture_output=True, text=True).stdout
-        key = hashlib.sha256("\n".join([SOURCE.read_text(), *COMMON, *TUNED, version, _cpu()]).encode())
-        cache_dir = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "land"
-        cache_dir.mkdir(parents=True, exist_ok=True)
-        library = cache_dir / f"rollout_kernels-{key.hexdigest()[:16]}.so"
+        flags = [f for tuned in TUNED for f in tuned]
+        key = hashlib.sha256("\n".join([SOURCE.read_text(), *COMMON, *flags, version, _cpu()]).encode())
+        cache_dir().mkdir(parents=True, exist_ok=True)
+        library = cache_dir() / f"rollout_kernels-{key.hexdigest()[:16]}.so"
         if not library.exists() and not _build(compiler, library):
             return _fallback(f"{compiler} could not build {SOURCE.name} with OpenMP")
         lib = ctypes.CDLL(str(library))
@@ -73,4 +87,32 @@ def load() -> ctypes.CDLL | None:
         return _fallback(f"the fused kernels could not be built or loaded ({e})")
     for name, argtypes in SIGNATURES.items():
         getattr(lib, name).argtypes, getattr(lib, name).restype = argtypes, None
+    lib.build = key.hexdigest()[:16]
     return lib
+
+
+def _choice_path(key: dict) -> Path:
+    name = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+    return cache_dir() / f"rollout_choice-{key['build']}-{name}.json"
+
+
+def read_choice(key: dict) -> dict | None:
+    """The record `write_choice` kept for this key, or None: none kept, unreadable, or for another key."""
+    try:
+        record = json.loads(_choice_path(key).read_text())
+        return record if record["key"] == key and isinstance(record["fused"], list) else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def write_choice(key: dict, record: dict) -> Path:
+    """Keep {"key": key, **record}, atomically: a concurrent reader sees the old file or the new one."""
+    path = _choice_path(key)
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(json.dumps({"key": key, **record}, indent=1))
+        os.replace(tmp, path)
+    except OSError:  # a read-only cache: measured again next time, which costs a second, not a failure
+        tmp.unlink(missing_ok=True)
+    return path

@@ -11,9 +11,14 @@
 
 The image is encoded once per step and the LSTM state is broadcast over the N samples; the rollout
 runs in chunks that fit the CPU's cache, its action embedding, cell and head in fused C kernels where a
-compiler can build them (the same weights and, to float rounding, the same numbers as model.rollout).
+compiler can build them and they are faster on this machine (the same weights and, to float rounding,
+the same numbers as model.rollout). Which stages the kernels take is measured once per CPU, build and
+size (`choose`) and kept beside the build, so that later runs only read it.
 """
 
+import statistics
+import sys
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,7 +39,7 @@ class PlannerConfig:
     goal: float = 0.0  # g, the desired heading change
     code_cost: bool = False  # the original code's cost: 0.5^h weights (sum H), + 0.05 a^2, mean over h
     chunk: int = 2048  # samples per rollout chunk (cache-sized)
-    fused: bool = True  # the rollout's elementwise work in fused C kernels (land/kernels.py) where they build
+    fused: bool = True  # the fused C kernels (land/kernels.py) for the stages where they measure faster here
     seed: int = 0
 
 
@@ -66,6 +71,11 @@ def config_of(args, seed: int | None = None) -> "PlannerConfig":
                          seed=seed)
 
 
+STAGES = ("embed", "step")  # what the kernels may take: the action embedding; each step's cell and head
+NAMES = {(): "PyTorch ops", ("embed",): "fused embedding", ("step",): "fused cell+head",
+         ("embed", "step"): "fused embedding+cell+head"}
+
+
 class FastRollout:
     """model.rollout for one image and many action sequences, without autograd, in cache-sized chunks.
 
@@ -73,12 +83,13 @@ class FastRollout:
     live in buffers allocated once per chunk size and are written with out=: a fresh multi-megabyte
     tensor costs more in page faults than the arithmetic that fills it. A step's h goes straight into
     the next step's input row, and the output head reads every step's h from there. The action
-    embedding, and each step's cell update and output head, run in fused C kernels (land/kernels.py),
-    one pass over memory each where PyTorch ops make four to six; with fused=False, or where they
-    cannot be built, in PyTorch ops.
+    embedding, and each step's cell update and output head, can run in fused C kernels (land/kernels.py),
+    one pass over memory each where PyTorch ops make four to six: `fused` names the stages that do
+    (True: all, False or (): none); where the kernels cannot be built, all run in PyTorch ops.
     """
 
-    def __init__(self, model: DisengagementModel, fused: bool = True):
+    def __init__(self, model: DisengagementModel, fused=True):
+        fused = STAGES if fused is True else tuple(fused or ())
         self.kernels = kernels.load() if fused else None  # None: the same arithmetic in PyTorch ops
         lstm, embed, head = model.lstm, model.action_embedding, model.output_head
         hidden = lstm.hidden_size
@@ -99,8 +110,10 @@ class FastRollout:
         self.workspaces = {}
         # Which stages the kernels take (their accumulators are at most MAX_WIDTH wide), and the weights'
         # addresses for them, fixed for the life of these tensors.
-        self.fused_embed = self.kernels is not None and self.embedding <= kernels.MAX_WIDTH
-        self.fused_head = self.kernels is not None and len(self.head1[1]) <= kernels.MAX_WIDTH
+        self.fused_embed = self.kernels is not None and "embed" in fused and self.embedding <= kernels.MAX_WIDTH
+        self.fused_cell = self.kernels is not None and "step" in fused
+        self.fused_head = self.fused_cell and len(self.head1[1]) <= kernels.MAX_WIDTH
+        self.fused = tuple(s for s, on in zip(STAGES, (self.fused_embed, self.fused_cell)) if on)
         self.embed_ptrs = tuple(t.data_ptr() for t in self.embed1 + self.embed2)
         self.head_ptrs = tuple(t.data_ptr() for t in self.head1 + self.head2)
 
@@ -135,7 +148,7 @@ class FastRollout:
         c_prev is c, or at the first step the initial state broadcast over the rows (stride 0). With
         logits (fused kernels only), the output head on h as well, into logits (rows,)."""
         hd = self.hidden
-        if self.kernels is not None:
+        if self.fused_cell:
             self.kernels.lstm_step(gates.data_ptr(), c_prev.data_ptr(), c_prev.stride(0), c.data_ptr(),
                                    h_out.data_ptr(), h_out.stride(0), len(c), hd,
                                    None if logits is None else logits.data_ptr(), len(self.head1[1]),
@@ -182,13 +195,65 @@ class FastRollout:
         return logits.t()
 
 
+def _median_ms(rollouts: dict, n: int, horizon: int, chunk: int, budget_s: float = 1.5) -> dict:
+    """The median time of each rollout on the same random inputs, interleaved (a load spike on a
+    shared machine then hits every candidate alike), in about budget_s."""
+    g = torch.Generator().manual_seed(0)  # not the global generator: timing must not change a run
+    h0, c0 = torch.randn(2, 1, next(iter(rollouts.values())).hidden, generator=g)
+    actions = (torch.rand(n, horizon, generator=g) - 0.5) * TURN_LIMIT * 2
+    times = {name: [] for name in rollouts}
+    for name, rollout in rollouts.items():  # warm-up: workspaces, page faults, the first call's costs
+        rollout(h0, c0, actions, chunk)
+        start = time.perf_counter()
+        rollout(h0, c0, actions, chunk)
+        times[name].append(time.perf_counter() - start)
+    repeats = int(min(31, max(7, budget_s / sum(t[0] for t in times.values()))))
+    for r in range(repeats):
+        for name in list(rollouts)[r % len(rollouts):] + list(rollouts)[: r % len(rollouts)]:  # rotate the order
+            start = time.perf_counter()
+            rollouts[name](h0, c0, actions, chunk)
+            times[name].append(time.perf_counter() - start)
+    return {name: 1e3 * statistics.median(t[1:]) for name, t in times.items()}
+
+
+def choose(model: DisengagementModel, n: int, chunk: int) -> dict:
+    """Which stages the fused kernels take on this machine at these sizes: the fastest of the
+    candidates (PyTorch ops alone among them, so the choice is never slower than it, as measured), as
+    {"fused": [stages], "medians_ms": {candidate: ms}, "measured": bool}. Measured once, with a
+    one-line note on stderr, then read from beside the kernel build (land/kernels.py)."""
+    lib = kernels.load()
+    if lib is None:
+        return {"fused": [], "medians_ms": {}, "measured": False}
+    rows = min(n, chunk)
+    key = {"build": lib.build, "torch": torch.__version__, "threads": torch.get_num_threads(), "samples": n,
+           "chunk": rows, "horizon": model.config.horizon, "hidden": model.lstm.hidden_size,
+           "embedding": model.action_embedding[0].out_features, "head": model.output_head[0].out_features}
+    record = kernels.read_choice(key)
+    if record is not None and set(record["fused"]) <= set(STAGES):
+        return {**record, "measured": False}
+    candidates = {}
+    for stages in NAMES:  # those the kernels cannot take at these widths are left out
+        rollout = FastRollout(model, stages)
+        candidates.setdefault(rollout.fused, rollout)
+    medians = _median_ms({NAMES[s]: r for s, r in candidates.items()}, n, model.config.horizon, rows)
+    best = min(candidates, key=lambda s: medians[NAMES[s]])
+    record = {"fused": list(best), "medians_ms": medians}
+    path = kernels.write_choice(key, record)
+    times = "; ".join(f"{name} {ms:.2f}" for name, ms in medians.items())
+    print(f"land.planner: timed the rollout once here (N = {n}, H = {model.config.horizon}; medians in ms: "
+          f"{times}): using {NAMES[best]}; kept in {path}", file=sys.stderr)
+    return {**record, "measured": True}
+
+
 class Planner:
     """The LaND policy: plan(image) -> heading change for the next 0.5 m."""
 
     def __init__(self, model: DisengagementModel, config: PlannerConfig = PlannerConfig()):
         self.model, self.config = model.eval(), config
         self.horizon = model.config.horizon
-        self.rollout = FastRollout(model, config.fused)
+        # The kernels' stages where they measured faster here (`choose`); --no-fused-kernels: none.
+        self.choice = choose(model, config.num_samples, config.chunk) if config.fused else None
+        self.rollout = FastRollout(model, self.choice["fused"] if config.fused else ())
         self.generator = torch.Generator().manual_seed(config.seed)
         h = np.arange(self.horizon)
         weights = 0.5**h * self.horizon / (0.5**h).sum() if config.code_cost else np.ones(self.horizon)

@@ -19,7 +19,8 @@
 
 /* tanh(x) = num / den, a [13/6] rational function of x clamped where float tanh is +-1: the
  * approximation of Eigen's generic_fast_tanh_float (max error a few float ulps). No libm call, so it
- * vectorises; kept as a fraction, so that the cell below needs two divisions, not one per function. */
+ * vectorises (on AVX2, gcc only with -fno-trapping-math: land/kernels.py); kept as a fraction, so
+ * that the cell below needs two divisions, not one per function. */
 INLINE void tanh_fraction(float x, float *num, float *den) {
   const float bound = 7.90531110763549805f;
   x = x > bound ? bound : (x < -bound ? -bound : x);
@@ -85,10 +86,18 @@ void embed_actions(const float *restrict actions, long action_stride, float *res
 
 /* The output head Dense(hidden -> mid) ReLU Dense(mid -> 1) for up to ROWS rows h[0..n), as
  * logit = w2 . ReLU(w1t^T h + b1) + b2 with w1t: (hidden, mid). ROWS rows at once keep ROWS
- * independent accumulator chains in flight (one row alone waits on each FMA's latency). The
- * accumulators have a fixed size (a variable-length array defeats the vectoriser): mid <= MAX_MID,
- * which land/kernels.py checks. */
+ * independent accumulator chains in flight (one row alone waits on each FMA's latency), as many as
+ * the vector registers hold: at mid = 32, 8 rows take half of AVX-512's 32 zmm registers, but all
+ * of AVX2's 16 ymm (spilled), where 3 leave room for the weights (timed with -march=haswell: the
+ * head 15-25% faster than with 8 rows; SSE2 alone best with 2). The accumulators have a fixed size
+ * (a variable-length array defeats the vectoriser): mid <= MAX_MID, which land/kernels.py checks. */
+#if defined(__AVX512F__)
 #define ROWS 8
+#elif defined(__AVX__) || defined(__aarch64__)
+#define ROWS 3
+#else
+#define ROWS 2
+#endif
 #define MAX_MID 64
 INLINE void head_rows(const float *const *h, long n, float *logits, long hidden, long mid,
                       const float *restrict w1t, const float *restrict b1, const float *restrict w2, float b2) {

@@ -1,4 +1,7 @@
-"""The planner: the update equations on hand-checkable cases, the fast rollout, the behaviour."""
+"""The planner: the update equations on hand-checkable cases, the fast rollout, the choice of its
+fused kernels, the behaviour."""
+
+import json
 
 import numpy as np
 import pytest
@@ -6,7 +9,8 @@ import torch
 
 from land import kernels
 from land.model import DisengagementModel, ModelConfig
-from land.planner import Planner, PlannerConfig, paths_of
+from land import planner as planner_module
+from land.planner import NAMES, FastRollout, Planner, PlannerConfig, paths_of
 from land.robot import Observation
 
 
@@ -55,7 +59,7 @@ def _fused_kernels():
     return kernels.load()
 
 
-@pytest.mark.parametrize("fused", [True, False], ids=["fused-kernels", "pytorch-ops"])
+@pytest.mark.parametrize("fused", list(NAMES), ids=[NAMES[s] for s in NAMES])
 @pytest.mark.parametrize("sizes", [{}, {"lstm": 24, "head": 12, "action_embedding": 8},
                                    {"head": 80, "action_embedding": 72}],  # wider than the kernels take
                          ids=["paper", "odd", "wide"])
@@ -67,13 +71,13 @@ def test_fast_rollout_equals_the_model(fused, sizes):
     with torch.no_grad():  # larger LSTM weights drive the gates into saturation, where approximations fail
         for p in m.lstm.parameters():
             p.mul_(4)
-    planner = Planner(m, PlannerConfig(chunk=7, fused=fused))
-    assert (planner.rollout.kernels is not None) == fused
+    rollout = FastRollout(m, fused)
+    assert set(rollout.fused) <= set(fused) and ("step" in rollout.fused) == ("step" in fused)
     image = torch.randint(0, 255, (1, 96, 192, 3), dtype=torch.uint8)
     actions = torch.rand(50, 4) - 0.5
     with torch.inference_mode():
         h0, c0 = m.initial_state(image)
-        np.testing.assert_allclose(planner.rollout(h0, c0, actions, 7).numpy(), m.rollout(h0, c0, actions).numpy(),
+        np.testing.assert_allclose(rollout(h0, c0, actions, 7).numpy(), m.rollout(h0, c0, actions).numpy(),
                                    atol=1e-5)
 
 
@@ -107,6 +111,80 @@ def test_without_a_compiler_the_planner_falls_back_to_pytorch(model, monkeypatch
     assert planner.rollout.kernels is None
     obs = Observation(np.zeros((96, 192, 3), np.uint8), True, False, 0, np.zeros(3), 0.0)
     assert abs(planner(obs)) <= 0.5
+
+
+@pytest.fixture
+def timings(monkeypatch, tmp_path):
+    """A fresh kernel-choice cache, and a record of every timing run `choose` makes."""
+    _fused_kernels()
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    runs = []
+    measure = planner_module._median_ms
+
+    def spy(rollouts, *args, **kw):
+        runs.append(sorted(rollouts))
+        return measure(rollouts, *args, **kw)
+
+    monkeypatch.setattr(planner_module, "_median_ms", spy)
+    return runs
+
+
+def test_the_choice_is_measured_once_then_read_from_the_cache(model, timings, capsys):
+    first = Planner(model, PlannerConfig(num_samples=256)).choice
+    note = capsys.readouterr().err
+    assert first["measured"] and len(timings) == 1 and len(note.splitlines()) == 1 and "PyTorch ops" in note
+    assert set(timings[0]) == set(NAMES.values())  # every candidate timed, PyTorch ops alone included
+    again = Planner(model, PlannerConfig(num_samples=256))
+    assert not again.choice["measured"] and len(timings) == 1 and capsys.readouterr().err == ""
+    assert again.choice["fused"] == first["fused"] and again.rollout.fused == tuple(first["fused"])
+    Planner(model, PlannerConfig(num_samples=512))  # another size: measured for itself
+    assert len(timings) == 2
+
+
+@pytest.mark.parametrize("damage", ["corrupt", "stale", "unknown-stage"])
+def test_a_corrupt_or_stale_choice_is_measured_again(model, timings, tmp_path, damage):
+    Planner(model, PlannerConfig(num_samples=256))
+    (path,) = tmp_path.glob("land/rollout_choice-*.json")
+    record = json.loads(path.read_text())
+    if damage == "corrupt":
+        path.write_text(path.read_text()[:40])  # cut short, as by a crash mid-write
+    elif damage == "stale":  # kept for another torch (the file name is only a digest of the key)
+        path.write_text(json.dumps({**record, "key": {**record["key"], "torch": "0.0"}}))
+    else:
+        path.write_text(json.dumps({**record, "fused": ["warp"]}))
+    planner = Planner(model, PlannerConfig(num_samples=256))
+    assert planner.choice["measured"] and len(timings) == 2
+    assert json.loads(path.read_text())["key"] == record["key"]  # rewritten, and good again
+    assert not Planner(model, PlannerConfig(num_samples=256)).choice["measured"]
+
+
+@pytest.mark.parametrize("fastest", list(NAMES), ids=[NAMES[s] for s in NAMES])
+def test_the_fastest_path_is_chosen_and_plans_as_pytorch_does(model, monkeypatch, tmp_path, fastest):
+    _fused_kernels()
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    fake = {name: 2.0 for name in NAMES.values()} | {NAMES[fastest]: 1.0}  # as if so measured
+    monkeypatch.setattr(planner_module, "_median_ms", lambda rollouts, *a, **kw: {n: fake[n] for n in rollouts})
+    obs = Observation(np.random.default_rng(0).integers(0, 255, (96, 192, 3), dtype=np.uint8), True, False, 0,
+                      np.zeros(3), 0.0)
+    chosen = Planner(model, PlannerConfig(num_samples=1000))
+    assert chosen.rollout.fused == fastest and chosen.choice["fused"] == list(fastest)
+    pytorch = Planner(model, PlannerConfig(num_samples=1000, fused=False))
+    for _ in range(3):  # the same samples (same seed), the same plans to float rounding
+        assert chosen(obs) == pytest.approx(pytorch(obs), abs=1e-5)
+    np.testing.assert_allclose(chosen.last[3].numpy(), pytorch.last[3].numpy(), atol=1e-6)
+
+
+def test_no_fused_kernels_forces_pytorch_without_measuring(model, timings):
+    import argparse
+
+    from land.planner import add_arguments, config_of
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    planner = Planner(model, config_of(parser.parse_args(["--no-fused-kernels", "--num-samples", "64"])))
+    assert planner.rollout.kernels is None and planner.rollout.fused == () and planner.choice is None
+    assert timings == []
+    assert config_of(parser.parse_args([])).fused  # by default: the kernels where they measured faster
 
 
 def test_the_planner_steers_away_from_what_the_model_predicts_disengages(model):
