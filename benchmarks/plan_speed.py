@@ -10,6 +10,9 @@ The rollout's FLOPs are counted the conventional way for an LSTM over N sequence
 action embedding and the output head, divided by the measured time of that part of the step; the
 bias additions and the gates' nonlinearities are not counted.
 
+It prints which rollout the planner chose on this machine (land/planner.py: choose) and the medians
+that chose it, when they were measured; LAND_KERNEL_MARCH=haswell times an AVX2-only build of the kernels.
+
     python benchmarks/plan_speed.py [--encoder small_cnn|mobilenet_v2] [--samples 8192]
 """
 
@@ -25,7 +28,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks._machine import describe  # noqa: E402
 from land.model import DisengagementModel, ModelConfig  # noqa: E402
-from land.planner import Planner, PlannerConfig  # noqa: E402
+from land.planner import NAMES, FastRollout, Planner, PlannerConfig  # noqa: E402
 from land.robot import Observation  # noqa: E402
 
 
@@ -38,6 +41,18 @@ def median_ms(fn, repeats: int, warmup: int = 5) -> float:
         fn()
         times.append(time.perf_counter() - t)
     return 1e3 * statistics.median(times)
+
+
+def interleaved_ms(fns: dict, repeats: int, warmup: int = 5) -> dict:
+    """Median ms of each function, called in turn (a load spike on a shared machine hits them alike)."""
+    times = {name: [] for name in fns}
+    for r in range(warmup + repeats):
+        for name, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            if r >= warmup:
+                times[name].append(time.perf_counter() - t)
+    return {name: 1e3 * statistics.median(t) for name, t in times.items()}
 
 
 def main() -> None:
@@ -53,7 +68,15 @@ def main() -> None:
     torch.manual_seed(0)
     model = DisengagementModel(ModelConfig(encoder=args.encoder)).eval()
     planner = Planner(model, PlannerConfig(num_samples=args.samples, chunk=args.chunk, fused=args.fused))
-    other = Planner(model, PlannerConfig(num_samples=args.samples, chunk=args.chunk, fused=not args.fused))
+    # the other rollout: PyTorch ops if the planner's uses the kernels, else every stage fused
+    other = FastRollout(model, not planner.rollout.fused)
+    choice = planner.choice
+    if choice is None:
+        print("planner's rollout: PyTorch ops (--no-fused-kernels)")
+    else:
+        why = "; ".join(f"{name} {ms:.2f} ms" for name, ms in choice["medians_ms"].items()) or "no kernels built"
+        when = "measured now" if choice["measured"] else "as measured before, read from the cache"
+        print(f"planner's rollout: {NAMES[planner.rollout.fused]}, the fastest here ({when}, medians: {why})")
     rng = np.random.default_rng(0)
     obs = Observation(rng.integers(0, 255, (96, 192, 3), dtype=np.uint8), True, False, 0, np.zeros(3), 0.0)
 
@@ -61,8 +84,9 @@ def main() -> None:
     with torch.inference_mode():
         h0, c0 = model.initial_state(torch.from_numpy(obs.image)[None])
         actions = planner.sample(planner.mean, planner.noise())
-        rollout_ms = median_ms(lambda: planner.rollout(h0, c0, actions, planner.config.chunk), args.repeats)
-        other_ms = median_ms(lambda: other.rollout(h0, c0, actions, planner.config.chunk), args.repeats)
+        chunk = planner.config.chunk
+        rollout_ms, other_ms = interleaved_ms({"planner": lambda: planner.rollout(h0, c0, actions, chunk),
+                                               "other": lambda: other(h0, c0, actions, chunk)}, args.repeats).values()
         encode_ms = median_ms(lambda: model.initial_state(torch.from_numpy(obs.image)[None]), args.repeats)
     n, h, hid, emb = args.samples, model.config.horizon, model.config.lstm, model.config.action_embedding
     flops = 2 * n * h * ((emb + hid) * 4 * hid + (1 * emb + emb * emb) + (hid * model.config.head + model.config.head))
@@ -73,10 +97,8 @@ def main() -> None:
 
     print(f"planning step (N = {n}, H = {h}, {args.encoder}, image encoding included): median {step_ms:.1f} ms "
           f"= {1e3 / step_ms:.0f} Hz -- target <= 20 ms: {'MET' if step_ms <= 20 else 'NOT MET'}")
-    kind = {True: "fused C kernels (land/kernels.py)", False: "PyTorch ops only"}
     print(f"  of which: image encoding {encode_ms:.2f} ms, rollout {rollout_ms:.1f} ms "
-          f"({kind[planner.rollout.kernels is not None]}; {kind[other.rollout.kernels is not None]}: "
-          f"{other_ms:.1f} ms)")
+          f"({NAMES[planner.rollout.fused]}; {NAMES[other.fused]}: {other_ms:.1f} ms)")
     print(f"LSTM rollout: {flops / 1e9:.2f} GFLOP in {rollout_ms:.1f} ms = {rollout_gflops:.0f} GFLOP/s; "
           f"float32 matmul 2048^3: {matmul_gflops:.0f} GFLOP/s; ratio {rollout_gflops / matmul_gflops:.2f} -- "
           f"target >= 0.5: {'MET' if rollout_gflops >= matmul_gflops / 2 else 'NOT MET'}")

@@ -195,9 +195,9 @@ class FastRollout:
         return logits.t()
 
 
-def _median_ms(rollouts: dict, n: int, horizon: int, chunk: int, budget_s: float = 1.5) -> dict:
-    """The median time of each rollout on the same random inputs, interleaved (a load spike on a
-    shared machine then hits every candidate alike), in about budget_s."""
+def _times_ms(rollouts: dict, n: int, horizon: int, chunk: int, budget_s: float = 1.5) -> dict:
+    """Times (ms) of each rollout on the same random inputs, interleaved (a load spike on a shared
+    machine then hits every candidate alike), 7 to 31 of each in about budget_s."""
     g = torch.Generator().manual_seed(0)  # not the global generator: timing must not change a run
     h0, c0 = torch.randn(2, 1, next(iter(rollouts.values())).hidden, generator=g)
     actions = (torch.rand(n, horizon, generator=g) - 0.5) * TURN_LIMIT * 2
@@ -213,7 +213,11 @@ def _median_ms(rollouts: dict, n: int, horizon: int, chunk: int, budget_s: float
             start = time.perf_counter()
             rollouts[name](h0, c0, actions, chunk)
             times[name].append(time.perf_counter() - start)
-    return {name: 1e3 * statistics.median(t[1:]) for name, t in times.items()}
+    return {name: [1e3 * x for x in t[1:]] for name, t in times.items()}
+
+
+MAX_SPREAD = 0.25  # the unsteadiness (see choose) above which a verdict is not kept
+_UNKEPT = {}  # such verdicts, for the rest of this process only
 
 
 def choose(model: DisengagementModel, n: int, chunk: int) -> dict:
@@ -228,20 +232,28 @@ def choose(model: DisengagementModel, n: int, chunk: int) -> dict:
     key = {"build": lib.build, "torch": torch.__version__, "threads": torch.get_num_threads(), "samples": n,
            "chunk": rows, "horizon": model.config.horizon, "hidden": model.lstm.hidden_size,
            "embedding": model.action_embedding[0].out_features, "head": model.output_head[0].out_features}
-    record = kernels.read_choice(key)
+    record = kernels.read_choice(key) or _UNKEPT.get(str(key))
     if record is not None and set(record["fused"]) <= set(STAGES):
         return {**record, "measured": False}
     candidates = {}
     for stages in NAMES:  # those the kernels cannot take at these widths are left out
         rollout = FastRollout(model, stages)
         candidates.setdefault(rollout.fused, rollout)
-    medians = _median_ms({NAMES[s]: r for s, r in candidates.items()}, n, model.config.horizon, rows)
+    times = _times_ms({NAMES[s]: r for s, r in candidates.items()}, n, model.config.horizon, rows)
+    medians = {name: statistics.median(t) for name, t in times.items()}
     best = min(candidates, key=lambda s: medians[NAMES[s]])
-    record = {"fused": list(best), "medians_ms": medians}
-    path = kernels.write_choice(key, record)
-    times = "; ".join(f"{name} {ms:.2f}" for name, ms in medians.items())
-    print(f"land.planner: timed the rollout once here (N = {n}, H = {model.config.horizon}; medians in ms: "
-          f"{times}): using {NAMES[best]}; kept in {path}", file=sys.stderr)
+    # Interquartile range over median, the worst candidate's: other work on the cores makes it large,
+    # and a verdict measured then is used for this run only, not kept for every later one.
+    spread = max(q[2] / q[0] - 1 for q in (statistics.quantiles(t, n=4) for t in times.values()))
+    record = {"fused": list(best), "medians_ms": medians, "spread": spread}
+    shown = "; ".join(f"{name} {ms:.2f}" for name, ms in medians.items())
+    if spread <= MAX_SPREAD:
+        kept = f"kept in {kernels.write_choice(key, record)}"
+    else:
+        _UNKEPT[str(key)] = record
+        kept = f"for this run only: the timings were unsteady (spread {spread:.0%}: a busy machine?)"
+    print(f"land.planner: timed the rollout (N = {n}, H = {model.config.horizon}; medians in ms: {shown}): "
+          f"using {NAMES[best]}, {kept}", file=sys.stderr)
     return {**record, "measured": True}
 
 

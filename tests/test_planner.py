@@ -113,32 +113,61 @@ def test_without_a_compiler_the_planner_falls_back_to_pytorch(model, monkeypatch
     assert abs(planner(obs)) <= 0.5
 
 
+def _fake_times(fastest=("embed", "step"), spread=0.0):
+    """Timings as `planner._times_ms` gives them, made up: `fastest` at 1 ms, the others at 2 ms."""
+    def times(rollouts, *args, **kw):
+        runs.append(sorted(rollouts))
+        ms = {name: 2.0 for name in rollouts} | {NAMES[fastest]: 1.0}
+        return {name: [m * (1 + spread * i / 10) for i in range(11)] for name, m in ms.items()}
+    runs = []
+    return times, runs
+
+
 @pytest.fixture
-def timings(monkeypatch, tmp_path):
-    """A fresh kernel-choice cache, and a record of every timing run `choose` makes."""
+def fresh_cache(monkeypatch, tmp_path):
+    """No kernel choice made yet: an empty cache, and nothing kept in this process."""
     _fused_kernels()
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    runs = []
-    measure = planner_module._median_ms
+    monkeypatch.setattr(planner_module, "_UNKEPT", {})
 
-    def spy(rollouts, *args, **kw):
-        runs.append(sorted(rollouts))
-        return measure(rollouts, *args, **kw)
 
-    monkeypatch.setattr(planner_module, "_median_ms", spy)
+@pytest.fixture
+def timings(fresh_cache, monkeypatch):
+    """Made-up steady timings: a list of the timing runs `choose` makes."""
+    times, runs = _fake_times()
+    monkeypatch.setattr(planner_module, "_times_ms", times)
     return runs
+
+
+def test_the_real_timing_picks_a_path_and_keeps_it_when_steady(model, fresh_cache, tmp_path, capsys):
+    choice = Planner(model, PlannerConfig(num_samples=256)).choice
+    assert choice["measured"] and set(choice["medians_ms"]) == set(NAMES.values())  # PyTorch ops among them
+    assert NAMES[tuple(choice["fused"])] == min(choice["medians_ms"], key=choice["medians_ms"].get)
+    kept = list(tmp_path.glob("land/rollout_choice-*.json"))
+    assert len(kept) == (choice["spread"] <= planner_module.MAX_SPREAD)  # unsteady timings are not kept
+    assert len(capsys.readouterr().err.splitlines()) == 1  # one note
 
 
 def test_the_choice_is_measured_once_then_read_from_the_cache(model, timings, capsys):
     first = Planner(model, PlannerConfig(num_samples=256)).choice
     note = capsys.readouterr().err
-    assert first["measured"] and len(timings) == 1 and len(note.splitlines()) == 1 and "PyTorch ops" in note
+    assert first["measured"] and len(timings) == 1 and len(note.splitlines()) == 1 and "kept in" in note
     assert set(timings[0]) == set(NAMES.values())  # every candidate timed, PyTorch ops alone included
     again = Planner(model, PlannerConfig(num_samples=256))
     assert not again.choice["measured"] and len(timings) == 1 and capsys.readouterr().err == ""
     assert again.choice["fused"] == first["fused"] and again.rollout.fused == tuple(first["fused"])
     Planner(model, PlannerConfig(num_samples=512))  # another size: measured for itself
     assert len(timings) == 2
+
+
+def test_unsteady_timings_are_kept_for_this_run_only(model, fresh_cache, monkeypatch, tmp_path, capsys):
+    times, runs = _fake_times(("step",), spread=1.0)  # quartiles 40% apart: a busy machine
+    monkeypatch.setattr(planner_module, "_times_ms", times)
+    assert Planner(model, PlannerConfig(num_samples=256)).rollout.fused == ("step",)
+    assert "for this run only" in capsys.readouterr().err and not list(tmp_path.glob("land/rollout_choice-*"))
+    assert not Planner(model, PlannerConfig(num_samples=256)).choice["measured"] and len(runs) == 1
+    monkeypatch.setattr(planner_module, "_UNKEPT", {})  # the next run (a new process) ...
+    assert Planner(model, PlannerConfig(num_samples=256)).choice["measured"] and len(runs) == 2  # measures again
 
 
 @pytest.mark.parametrize("damage", ["corrupt", "stale", "unknown-stage"])
@@ -159,11 +188,8 @@ def test_a_corrupt_or_stale_choice_is_measured_again(model, timings, tmp_path, d
 
 
 @pytest.mark.parametrize("fastest", list(NAMES), ids=[NAMES[s] for s in NAMES])
-def test_the_fastest_path_is_chosen_and_plans_as_pytorch_does(model, monkeypatch, tmp_path, fastest):
-    _fused_kernels()
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    fake = {name: 2.0 for name in NAMES.values()} | {NAMES[fastest]: 1.0}  # as if so measured
-    monkeypatch.setattr(planner_module, "_median_ms", lambda rollouts, *a, **kw: {n: fake[n] for n in rollouts})
+def test_the_fastest_path_is_chosen_and_plans_as_pytorch_does(model, fresh_cache, monkeypatch, fastest):
+    monkeypatch.setattr(planner_module, "_times_ms", _fake_times(fastest)[0])  # as if so measured
     obs = Observation(np.random.default_rng(0).integers(0, 255, (96, 192, 3), dtype=np.uint8), True, False, 0,
                       np.zeros(3), 0.0)
     chosen = Planner(model, PlannerConfig(num_samples=1000))
