@@ -44,7 +44,8 @@ QUICK = Scale(random_km=0.6, straight_km=0.3, land_km=0.3, steps=600, retrain_st
 
 def step(name: str, main, argv: list[str], output: Path, fresh: bool) -> None:
     """Run one stage (script.main(argv)) unless it finished before. A stage that was interrupted
-    (a partial dataset loads fine, so its existence proves nothing) is redone from scratch."""
+    (a partial dataset loads fine, so its existence proves nothing) is redone from scratch: so train.py
+    and evaluate.py stages are given --overwrite, since the files a redo replaces are its own."""
     print(f"\n$ python {name}.py {shlex.join(argv)}", flush=True)
     done = output.with_name(output.name + ".done")  # written only once the stage has finished
     if done.exists() and output.exists() and not fresh:
@@ -71,7 +72,7 @@ def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool) -> Non
         bootstrap.append(str(out))
     first = runs / "land_round0"
     step("train", train.main, ["--data", *bootstrap, "--steps", str(s.steps), "--batch-size", str(s.batch_size),
-                               "--eval-every", str(max(s.steps // 6, 1)), "--out", str(first)],
+                               "--eval-every", str(max(s.steps // 6, 1)), "--out", str(first), "--overwrite"],
          first / "model.safetensors", fresh)
     land_data = data / "round1_land"
     step("collect", collect.main, ["--sim", "--policy", "land", "--checkpoint", str(first / "model.safetensors"),
@@ -80,12 +81,12 @@ def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool) -> Non
     final = runs / "land_round1"
     step("train", train.main, ["--data", *bootstrap, str(land_data), "--init", str(first / "model.safetensors"),
                                "--steps", str(s.retrain_steps), "--batch-size", str(s.batch_size),
-                               "--eval-every", str(max(s.retrain_steps // 3, 1)), "--out", str(final)],
+                               "--eval-every", str(max(s.retrain_steps // 3, 1)), "--out", str(final), "--overwrite"],
          final / "model.safetensors", fresh)
     step("evaluate", evaluate.main, ["--sim", "--policy", "straight", "random", "scripted",
                                      f"land={first / 'model.safetensors'}", f"land={final / 'model.safetensors'}",
                                      "--km", str(s.eval_km), "--num-samples", str(s.num_samples),
-                                     "--out", str(results)], results / "results.json", fresh)
+                                     "--out", str(results), "--overwrite"], results / "results.json", fresh)
 
 
 def main(argv=None) -> int:

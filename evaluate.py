@@ -16,7 +16,7 @@ import json
 import sys
 from pathlib import Path
 
-from land import planner
+from land import flags, planner
 from land.dataset import DatasetError, load, stretches
 from land.drive import run
 from land.metrics import distance_stats, survival_curve
@@ -27,7 +27,7 @@ from sim2d import TEST_SEED_BASE
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = flags.Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--sim", action="store_true", help="drive the policies in the simulator")
     source.add_argument("--dataset", nargs="+", metavar="DIR", help="statistics of recorded datasets instead")
@@ -37,18 +37,23 @@ def parse_args(argv=None):
     p.add_argument("--seed", type=int, default=TEST_SEED_BASE, help="first test scene")
     add_sim_arguments(p)
     p.add_argument("--out", default="results/eval", help="directory for results.json, table.md, fig7.png")
+    p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
     planner.add_arguments(p)
     args = p.parse_args(argv)
-    if args.km <= 0:
-        p.error("--km must be positive")
+    flags.check(p, args, {"km": flags.POSITIVE, "seed": flags.at_least(0), **flags.PLANNER})
     return args
 
 
-def evaluate_policy(spec: str, args) -> dict:
-    """Drive one policy over the test sidewalks; its statistics and trajectories."""
+def prepare(spec: str, args) -> tuple:
+    """(name, checkpoint, robot, policy) of a --policy NAME[=CHECKPOINT]: its checkpoint loaded and checked."""
     name, _, checkpoint = spec.partition("=")
     robot = make_robot(True, seed=args.seed, scene_length=args.scene_length)
     policy = make_policy(name, robot, checkpoint or None, seed=args.seed, planner=planner.config_of(args))
+    return name, checkpoint, robot, policy
+
+
+def evaluate_policy(name: str, checkpoint: str, robot, policy, args) -> dict:
+    """Drive one policy over the test sidewalks; its statistics and trajectories."""
     log, status = run(robot, policy, args.km * 1000, None, f"evaluate {name}")
     if status:
         raise KeyboardInterrupt if status == 130 else RuntimeError(f"evaluation of {name} stopped")
@@ -113,13 +118,21 @@ def write(results: list[dict], out: Path, title: str) -> None:
     plot_fig7(results, out / "fig7.png", title)
 
 
+OUTPUTS = ("results.json", "table.md", "fig7.png")  # what write() puts into --out
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     try:
+        existing = [n for n in OUTPUTS if (Path(args.out) / n).exists()]
+        if existing and not args.overwrite:  # refused before the drive, not after it
+            raise ValueError(f"{args.out} holds results already ({', '.join(existing)}): pass --overwrite to "
+                             "replace them, or choose another --out")
         if args.dataset:
             results, title = from_datasets(args.dataset), "recorded datasets"
         else:
-            results = [evaluate_policy(spec, args) for spec in args.policy]
+            prepared = [prepare(spec, args) for spec in args.policy]  # every checkpoint checked before any drive
+            results = [evaluate_policy(*policy, args) for policy in prepared]
             title = f"{args.km:g} km of test sidewalks (scenes from {args.seed})"
     except (DatasetError, CheckpointError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)

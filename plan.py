@@ -16,8 +16,9 @@ import time
 
 import numpy as np
 
-from land import jackal, planner, viewer
-from land.dataset import DatasetError, Recorder
+from land import flags, jackal, planner, viewer
+from land.dataset import DatasetError
+from land.recorder import Recorder
 from land.drive import reason_counts, run
 from land.model import CheckpointError, load
 from land.planner import Planner
@@ -25,7 +26,7 @@ from land.robot import make_robot
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = flags.Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--sim", action="store_true", help="drive the 2D sidewalk simulator")
     where.add_argument("--robot", metavar="PORT", help="drive the Jackal through the serial shim on PORT")
@@ -38,8 +39,8 @@ def parse_args(argv=None):
     planner.add_arguments(p)
     jackal.add_arguments(p)
     args = p.parse_args(argv)
-    if args.km <= 0 or args.num_samples < 1:
-        p.error("--km and --num-samples must be positive")
+    flags.check(p, args, {"km": flags.POSITIVE, "seed": flags.at_least(0), **flags.PLANNER,
+                          "speed": (lambda v: 0 < v <= jackal.MAX_SPEED, f"in (0, {jackal.MAX_SPEED:g}] m/s")})
     if args.robot and not args.out:
         args.out = time.strftime("data/jackal_land_%Y%m%d-%H%M%S")
     return args

@@ -67,7 +67,8 @@ def train_argv(method: str, data: list[str], out: Path, s: Scale, seed: int, ini
                steps: int | None = None) -> list[str]:
     steps = steps or s.steps[method]
     argv = ["--method", method, "--data", *data, "--steps", str(steps), "--batch-size", str(s.batch_size),
-            "--eval-every", str(max(steps // 4, 1)), "--seed", str(seed), "--out", str(out)]
+            "--eval-every", str(max(steps // 4, 1)), "--seed", str(seed), "--out", str(out),
+            "--overwrite"]  # step() runs a stage only to redo it
     if method == "kendall":
         argv += ["--rl-steps", str(s.rl_steps)]
     if init is not None:
@@ -77,7 +78,7 @@ def train_argv(method: str, data: list[str], out: Path, s: Scale, seed: int, ini
 
 def evaluate_argv(policies: list[str], km: float, seed: int, out: Path, s: Scale) -> list[str]:
     return ["--sim", "--policy", *policies, "--km", str(km), "--seed", str(seed), "--num-samples",
-            str(s.num_samples), "--out", str(out)]
+            str(s.num_samples), "--out", str(out), "--overwrite"]
 
 
 def collect_data(s: Scale, data: Path, runs: Path, fresh: bool) -> list[str]:

@@ -13,6 +13,7 @@ AUROC. Writes runs/NAME/model.safetensors (weights + configs, land/model.py), lo
 
 import argparse
 import json
+import math
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -22,7 +23,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from land import baselines
+from land import baselines, flags
 from land import model as M
 from land.dataset import DatasetError, load
 from land.metrics import auroc
@@ -48,6 +49,7 @@ class TrainConfig:
     init: str | None = None  # finetune from this checkpoint (Table II)
     seed: int = 0
     device: str = "auto"  # auto: cuda when there is one
+    overwrite: bool = False  # replace the run already at `out`
 
 
 HELP = {
@@ -68,26 +70,37 @@ HELP = {
     "init": "checkpoint to start from (finetuning)",
     "seed": "random seed (split, sampling, initialisation)",
     "device": "auto | cpu | cuda",
+    "overwrite": "replace the run already in --out (refused otherwise)",
 }
+RULES = {"horizon": flags.at_least(1), "steps": flags.at_least(1), "rl_steps": flags.at_least(1),
+         "batch_size": flags.at_least(2), "lr": flags.POSITIVE, "l2": flags.NON_NEGATIVE,
+         "holdout": flags.between(0, 1, open_high=True), "eval_every": flags.at_least(1),
+         "eval_windows": flags.at_least(1), "seed": flags.at_least(0)}
+RUN_FILES = ("model.safetensors", "log.jsonl", "curves.png")  # what a run writes into --out
 
 
 def parse_args(argv=None) -> TrainConfig:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = flags.Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     for name, f in TrainConfig.__dataclass_fields__.items():
         default = f.default_factory() if callable(f.default_factory) else f.default
         flag = "--" + name.replace("_", "-")
         if name == "data":
             p.add_argument(flag, nargs="+", required=True, help=HELP[name])
+        elif f.type in ("bool", bool):
+            p.add_argument(flag, action="store_true", help=HELP[name])
         elif f.type in ("int", int):
             p.add_argument(flag, type=int, default=default, help=HELP[name])
         elif f.type in ("float", float):
             p.add_argument(flag, type=float, default=default, help=HELP[name])
         else:
             p.add_argument(flag, default=default, help=HELP[name])
-    cfg = TrainConfig(**vars(p.parse_args(argv)))
-    if cfg.steps < 1 or cfg.batch_size < 2 or not 0 <= cfg.holdout < 1:
-        p.error("--steps must be >= 1, --batch-size >= 2, and 0 <= --holdout < 1")
-    return cfg
+    args = p.parse_args(argv)
+    flags.check(p, args, RULES)
+    try:
+        device_of(args.device)
+    except RuntimeError:
+        p.error(f"--device must be auto, cpu, cuda or cuda:N, not {args.device}")
+    return TrainConfig(**vars(args))
 
 
 def device_of(name: str) -> torch.device:
@@ -128,35 +141,33 @@ def evaluate(model, frames, windows: Windows, pad, device, cap: int, batch: int 
 
 def build_model(cfg: TrainConfig, device):
     """The method's model: fresh, or the weights of --init (finetuning keeps its model config)."""
-    if cfg.init:
-        meta, state = M.load_state(cfg.init)
-        if meta["method"] != cfg.method:
-            raise M.CheckpointError(f"{cfg.init} holds a '{meta['method']}' model, not '{cfg.method}'")
-        mcfg = M.ModelConfig(**meta["model_config"])
-    else:
-        mcfg = M.ModelConfig(encoder=cfg.encoder, horizon=cfg.horizon, imagenet_weights=cfg.imagenet_weights)
-    model = (M.DisengagementModel if cfg.method == "land" else baselines.MODELS[cfg.method])(mcfg)
-    if cfg.init:
-        model.load_state_dict(state)
-    return model.to(device), mcfg
+    model_class = M.DisengagementModel if cfg.method == "land" else baselines.MODELS[cfg.method]
+    if cfg.init:  # verified: intact, finite, and fitting its metadata (land/model.py)
+        model, meta = M.load(cfg.init, cfg.method, model_class=model_class)
+        return model.train().to(device), M.ModelConfig(**meta["model_config"])
+    mcfg = M.ModelConfig(encoder=cfg.encoder, horizon=cfg.horizon, imagenet_weights=cfg.imagenet_weights)
+    return model_class(mcfg).to(device), mcfg
 
 
 def loop(steps: int, batch_size: int, update, evaluate_fn, eval_every: int, desc: str, log: list) -> dict:
     """The optimisation loop every method shares: progress bar, log, periodic holdout evaluation."""
     t0, metrics, recent = time.perf_counter(), {}, []
-    bar = tqdm(range(1, steps + 1), desc=desc, unit="step")
-    for step in bar:
-        recent.append(update())
-        if step % 50 == 0 or step == steps:
-            rate = step * batch_size / (time.perf_counter() - t0)
-            loss, recent = float(np.mean(recent)), []  # the mean since the last entry: one batch is noisy
-            log.append({"stage": desc, "step": step, "loss": loss, "samples_per_s": rate})
-            shown = {k.replace("holdout_", "hold_"): f"{v:.3f}" for k, v in metrics.items() if isinstance(v, float)}
-            bar.set_postfix(loss=f"{loss:.3f}", samples_s=f"{rate:.0f}", **shown, refresh=False)
-        if evaluate_fn is not None and (step % eval_every == 0 or step == steps):
-            metrics = evaluate_fn()
-            log.append({"stage": desc, "step": step, **metrics})
-    bar.close()
+    with tqdm(range(1, steps + 1), desc=desc, unit="step") as bar:
+        for step in bar:
+            recent.append(update())
+            if not math.isfinite(recent[-1]):  # diverged: stop now, nothing of it is worth saving
+                raise ValueError(f"{desc}: the training loss is {recent[-1]} at step {step}: the model diverged "
+                                 f"(lower --lr?); nothing saved")
+            if step % 50 == 0 or step == steps:
+                rate = step * batch_size / (time.perf_counter() - t0)
+                loss, recent = float(np.mean(recent)), []  # the mean since the last entry: one batch is noisy
+                log.append({"stage": desc, "step": step, "loss": loss, "samples_per_s": rate})
+                shown = {k.replace("holdout_", "hold_"): f"{v:.3f}" for k, v in metrics.items()
+                         if isinstance(v, float)}
+                bar.set_postfix(loss=f"{loss:.3f}", samples_s=f"{rate:.0f}", **shown, refresh=False)
+            if evaluate_fn is not None and (step % eval_every == 0 or step == steps):
+                metrics = evaluate_fn()
+                log.append({"stage": desc, "step": step, **metrics})
     return {**metrics, "samples_per_s": steps * batch_size / (time.perf_counter() - t0)}
 
 
@@ -284,6 +295,10 @@ def plot_curves(log: list[dict], path: Path) -> None:
 def train(cfg: TrainConfig) -> dict:
     if cfg.method not in ("land", "bc", "kendall"):
         raise ValueError(f"unknown method '{cfg.method}' (land | bc | kendall)")
+    out = Path(cfg.out)
+    if (existing := [n for n in RUN_FILES if (out / n).exists()]) and not cfg.overwrite:
+        raise ValueError(f"{out} holds a run already ({', '.join(existing)}): pass --overwrite to replace it, "
+                         "or choose another --out")
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     device = device_of(cfg.device)
@@ -299,8 +314,6 @@ def train(cfg: TrainConfig) -> dict:
     log: list[dict] = []
     metrics = fit(cfg, model, frames, train_mask, hold_mask, device, rng, log)
     metrics = {**metrics, "frames": len(frames), "disengagements": int(frames.disengaged.sum())}
-    out = Path(cfg.out)
-    out.mkdir(parents=True, exist_ok=True)
     M.save(out / "model.safetensors", model.cpu(), cfg.method, mcfg, asdict(cfg), metrics)
     with open(out / "log.jsonl", "w") as f:
         f.writelines(json.dumps(r) + "\n" for r in log)

@@ -200,11 +200,6 @@ POLICIES = {"bc": BCPolicy, "kendall": KendallPolicy}
 
 def load(path, method: str):
     """A baseline's model from its checkpoint (the format of land/model.py), in eval mode."""
-    from .model import CheckpointError, load_state
+    from . import model
 
-    meta, state = load_state(path)
-    if meta["method"] != method:
-        raise CheckpointError(f"{path} holds a '{meta['method']}' model, not '{method}'")
-    model = MODELS[method](ModelConfig(**meta["model_config"]))
-    model.load_state_dict(state)
-    return model.eval(), meta
+    return model.load(path, method, model_class=MODELS[method])

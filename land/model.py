@@ -4,11 +4,15 @@ image -> encoder -> Dense 256-128-128 -> split into the LSTM's initial (h, c); t
 through a small embedding into a 64-unit LSTM; a per-step head gives the logit of being disengaged.
 
 Checkpoints are one safetensors file: the weights, plus JSON metadata with the schema version, the
-method, the model config and the training config (see `save` / `load`).
+method, the model config, the training config and a sha256 of the weights (see `save` / `load`). What
+loads is intact, finite and fits its metadata's model; anything else is a CheckpointError.
 """
 
+import hashlib
 import json
-from dataclasses import asdict, dataclass
+import os
+import sys
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import torch
@@ -119,18 +123,46 @@ class DisengagementModel(nn.Module):
 
 # --- checkpoints ---------------------------------------------------------------------------------
 class CheckpointError(Exception):
-    """A missing, unreadable or foreign checkpoint: the message says which, in one line."""
+    """A missing, unreadable, corrupted, diverged or foreign checkpoint: the message says which, in one line."""
+
+
+def weights_sha256(state: dict) -> str:
+    """sha256 of every tensor's name, dtype, shape and bytes (safetensors itself has no checksum)."""
+    h = hashlib.sha256()
+    for name in sorted(state):
+        t = state[name].detach().cpu().contiguous()
+        h.update(f"{name} {t.dtype} {tuple(t.shape)}\n".encode())
+        h.update(t.reshape(-1).view(torch.uint8).numpy())
+    return h.hexdigest()
+
+
+def non_finite(state: dict) -> list[str]:
+    """The names of the floating-point tensors holding a nan or an inf."""
+    return [k for k, v in state.items() if v.is_floating_point() and not torch.isfinite(v).all()]
+
+
+def _names(names: list[str], shown: int = 3) -> str:
+    return ", ".join(names[:shown]) + (f" and {len(names) - shown} more" if len(names) > shown else "")
 
 
 def save(path, model: nn.Module, method: str, model_config, train_config: dict, metrics: dict | None = None):
-    """One safetensors file; the metadata 'land' holds {schema, method, model_config, train_config, metrics}."""
+    """One safetensors file; the metadata 'land' holds {schema, method, model_config, train_config, metrics,
+    weights_sha256}. A diverged model is refused, and the file is replaced only once fully written."""
     from safetensors.torch import save_file
 
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    meta = {"schema": SCHEMA, "method": method, "model_config": asdict(model_config),
-            "train_config": train_config, "metrics": metrics or {}}
+    path = Path(path)
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
-    save_file(state, str(path), metadata={"land": json.dumps(meta)})
+    if bad := non_finite(state):
+        raise CheckpointError(f"{path} not written: the model has non-finite weights ({_names(bad)})")
+    meta = {"schema": SCHEMA, "method": method, "model_config": asdict(model_config),
+            "train_config": train_config, "metrics": metrics or {}, "weights_sha256": weights_sha256(state)}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".partial")
+    try:
+        save_file(state, str(tmp), metadata={"land": json.dumps(meta)})
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def read_metadata(path) -> dict:
@@ -141,27 +173,60 @@ def read_metadata(path) -> dict:
         raise CheckpointError(f"checkpoint {path} does not exist")
     try:
         with safe_open(str(path), framework="pt") as f:
-            meta = (f.metadata() or {}).get("land")
+            meta = json.loads((f.metadata() or {}).get("land", "null"))
     except Exception as e:
         raise CheckpointError(f"{path} is not a safetensors checkpoint ({type(e).__name__})") from e
-    if meta is None or json.loads(meta).get("schema") != SCHEMA:
+    if not isinstance(meta, dict) or meta.get("schema") != SCHEMA:
         raise CheckpointError(f"{path} is not a LaND checkpoint (expected schema {SCHEMA})")
-    return json.loads(meta)
+    if not isinstance(meta.get("method"), str) or not isinstance(meta.get("model_config"), dict):
+        raise CheckpointError(f"{path} is not a LaND checkpoint (its metadata lacks the method or model config)")
+    return meta
 
 
 def load_state(path) -> tuple[dict, dict]:
-    """(metadata, state_dict) of a checkpoint."""
+    """(metadata, state_dict) of a checkpoint whose weights are intact (the checksum) and finite.
+    A checkpoint written before checksums were stored loads with a warning."""
     from safetensors.torch import load_file
 
     meta = read_metadata(path)
-    return meta, load_file(str(path))
+    try:
+        state = load_file(str(path))
+    except Exception as e:  # a truncated file, say
+        raise CheckpointError(f"{path}: its weights do not load ({type(e).__name__}): the file is damaged") from e
+    if "weights_sha256" not in meta:
+        print(f"warning: {path} has no checksum (written before checksums were stored): its weights are "
+              "not verified", file=sys.stderr)
+    elif weights_sha256(state) != meta["weights_sha256"]:
+        raise CheckpointError(f"{path} is corrupted: its weights do not match the checksum saved with them")
+    if bad := non_finite(state):
+        raise CheckpointError(f"{path} has non-finite weights ({_names(bad)}): its training diverged")
+    return meta, state
 
 
-def load(path, method: str = "land", device: str = "cpu") -> tuple[DisengagementModel, dict]:
-    """The disengagement model of a checkpoint, in eval mode, and its metadata."""
+def restore(path, meta: dict, state: dict, model_class=None) -> nn.Module:
+    """model_class (default DisengagementModel) as the metadata's model config describes it, holding
+    `state`; CheckpointError where the weights do not fit that model."""
+    try:  # the weights replace ImageNet ones, so a file named in the metadata is not needed here
+        config = replace(ModelConfig(**meta["model_config"]), imagenet_weights=None)
+        model = (model_class or DisengagementModel)(config)
+    except (TypeError, ValueError, RuntimeError) as e:
+        raise CheckpointError(f"{path}: its metadata describes no model this code builds ({e})") from e
+    want = model.state_dict()
+    wrong = sorted(k for k in want.keys() & state.keys() if want[k].shape != state[k].shape)
+    missing, extra = sorted(want.keys() - state.keys()), sorted(state.keys() - want.keys())
+    if wrong or missing or extra:
+        example = (f"{wrong[0]} is {tuple(state[wrong[0]].shape)}, the model's {tuple(want[wrong[0]].shape)}"
+                   if wrong else f"{(missing or extra)[0]} {'missing' if missing else 'unexpected'}")
+        raise CheckpointError(f"{path}: its weights do not fit the {config.encoder} model its metadata describes "
+                              f"({len(wrong)} of another shape, {len(missing)} missing, {len(extra)} unexpected; "
+                              f"e.g. {example})")
+    model.load_state_dict(state)
+    return model
+
+
+def load(path, method: str = "land", device: str = "cpu", model_class=None) -> tuple[nn.Module, dict]:
+    """The model of a checkpoint (default the disengagement model), in eval mode, and its metadata."""
     meta, state = load_state(path)
     if meta["method"] != method:
         raise CheckpointError(f"{path} holds a '{meta['method']}' model, not '{method}'")
-    model = DisengagementModel(ModelConfig(**meta["model_config"]))
-    model.load_state_dict(state)
-    return model.to(device).eval(), meta
+    return restore(path, meta, state, model_class).to(device).eval(), meta

@@ -58,3 +58,37 @@ def test_a_short_closed_loop_run_works(small_checkpoint, tmp_path, capsys):
     from land.dataset import load
 
     assert len(load([tmp_path / "planned"], images=False)) == 60
+
+
+def test_existing_results_are_replaced_only_with_overwrite(small_dataset, tmp_path, capsys):
+    argv = ["--dataset", str(small_dataset), "--out", str(tmp_path)]
+    assert evaluate.main(argv) == 0
+    (tmp_path / "results.json").write_text("[]")  # recorded results a second run must not lose
+    capsys.readouterr()
+    assert evaluate.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "pass --overwrite" in err and "\n" not in err
+    assert (tmp_path / "results.json").read_text() == "[]"
+    assert evaluate.main(argv + ["--overwrite"]) == 0
+    assert json.loads((tmp_path / "results.json").read_text())[0]["disengagements"] > 50
+
+
+PLANNER_FLAGS = [("--num-samples", "0"), ("--sigma", "-1"), ("--sigma", "nan"), ("--beta", "1.5"),
+                 ("--beta", "nan"), ("--gamma", "-50"), ("--gamma", "inf"), ("--alpha", "-1"), ("--goal", "nan"),
+                 ("--seed", "-1")]
+
+
+@pytest.mark.parametrize("script, flag, value", [
+    *[("evaluate", f, v) for f, v in [("--km", "nan"), ("--km", "0"), ("--km", "-1"), ("--km", "inf"),
+                                      *PLANNER_FLAGS]],
+    *[("plan", f, v) for f, v in [("--km", "nan"), ("--km", "0"), ("--km", "-0.5"), ("--km", "inf"),
+                                  ("--speed", "0"), ("--speed", "nan"), ("--speed", "5"), *PLANNER_FLAGS]]])
+def test_bad_numbers_are_refused_in_one_line(script, flag, value, tmp_path, capsys):
+    argv = {"evaluate": ["--sim", "--out", str(tmp_path / "out")],
+            "plan": ["--sim", "--checkpoint", str(tmp_path / "model.safetensors")]}[script]
+    with pytest.raises(SystemExit) as e:
+        {"evaluate": evaluate.main, "plan": plan.main}[script]([*argv, f"{flag}={value}"])  # = takes "-1"
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert f"error: {flag} must be" in err and "\n" not in err
+    assert not (tmp_path / "out").exists()

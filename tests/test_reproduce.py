@@ -1,6 +1,7 @@
 """The reproduction of section IV runs end to end at a tiny scale and writes every artefact."""
 
 import json
+from pathlib import Path
 
 import reproduce
 
@@ -45,3 +46,43 @@ def test_a_finished_stage_is_skipped_and_an_interrupted_one_redone(tmp_path):
     assert calls == [["a"]]
     step("collect", stage, ["c"], out, fresh=True)
     assert calls == [["a"], ["c"]]
+
+
+def test_a_redone_stage_replaces_its_own_run_and_results(small_dataset, tmp_path):
+    """train.py and evaluate.py refuse to overwrite without --overwrite: the stages that redo pass it."""
+    import evaluate
+    import train
+    from algorithm1 import step
+
+    run, where = tmp_path / "runs" / "land_seed0", tmp_path / "results" / "table1_seed0"
+    train_argv = reproduce.train_argv("land", [str(small_dataset)], run, reproduce.TINY, seed=0, steps=2)
+    eval_argv = reproduce.evaluate_argv(["straight"], 0.03, evaluate.TEST_SEED_BASE, where, reproduce.TINY)
+    for fresh in (False, True):  # finished, then redone
+        step("train", train.main, train_argv, run / "model.safetensors", fresh)
+        step("evaluate", evaluate.main, eval_argv, where / "results.json", fresh)
+        assert (run / "log.jsonl").read_text() != "stale" and (where / "table.md").read_text() != "stale"
+        (run / "log.jsonl").write_text("stale")  # what the redo must replace
+        (where / "table.md").write_text("stale")
+
+
+def test_algorithm1_passes_overwrite_to_the_stages_it_redoes(tmp_path, monkeypatch):
+    import algorithm1
+    import collect
+    import evaluate
+    import train
+
+    seen = []
+
+    def fake(script, parse):
+        def main(argv):
+            args = parse(argv)  # the script's real parser: the command line is valid
+            seen.append((script, args))
+            Path(args.out).mkdir(parents=True, exist_ok=True)
+            return 0
+        return main
+
+    for module in (collect, train, evaluate):
+        monkeypatch.setattr(module, "main", fake(module.__name__, module.parse_args))
+    algorithm1.run(algorithm1.QUICK, tmp_path / "data", tmp_path / "runs", tmp_path / "results", fresh=True)
+    assert [script for script, _ in seen] == ["collect", "collect", "train", "collect", "train", "evaluate"]
+    assert all(args.overwrite for script, args in seen if script != "collect")

@@ -1,6 +1,7 @@
 """train.py: it learns, its checkpoints round-trip, and bad input gets a clear error."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -83,8 +84,25 @@ def test_an_empty_dataset_is_refused(tmp_path, capsys):
     assert "empty" in err or "does not load" in err
 
 
-@pytest.mark.parametrize("flag", [["--steps", "0"], ["--holdout", "1.5"]])
-def test_bad_settings_are_refused(flag, capsys, tmp_path):
+@pytest.mark.parametrize("flag, value", [
+    ("--steps", "0"), ("--holdout", "1.5"), ("--holdout", "nan"), ("--holdout", "-0.1"), ("--lr", "nan"),
+    ("--lr", "0"), ("--lr", "-1e-4"), ("--lr", "inf"), ("--l2", "-1"), ("--l2", "nan"), ("--horizon", "0"),
+    ("--rl-steps", "0"), ("--batch-size", "1"), ("--eval-every", "0"), ("--eval-windows", "0"), ("--seed", "-1"),
+    ("--device", "gpu")])
+def test_bad_settings_are_refused_in_one_line(flag, value, capsys, tmp_path):
     with pytest.raises(SystemExit) as e:
-        train.main(["--data", str(tmp_path), *flag])
+        train.main(["--data", str(tmp_path), "--out", str(tmp_path / "r"), f"{flag}={value}"])  # = takes -1e-4
     assert e.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert f"error: {flag} must be" in err and "\n" not in err
+
+
+def test_an_existing_run_is_replaced_only_with_overwrite(small_dataset, small_checkpoint, tmp_path, capsys):
+    run = tmp_path / "run"
+    shutil.copytree(small_checkpoint.parent, run)
+    before = {p.name: p.read_bytes() for p in run.iterdir()}
+    argv = ["--data", str(small_dataset), "--steps", "1", "--eval-every", "1", "--out", str(run)]
+    assert "pass --overwrite" in _error(capsys, argv)
+    assert {p.name: p.read_bytes() for p in run.iterdir()} == before  # untouched
+    assert train.main(argv + ["--overwrite"]) == 0
+    assert (run / "model.safetensors").read_bytes() != before["model.safetensors"]
