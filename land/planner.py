@@ -216,7 +216,7 @@ def _times_ms(rollouts: dict, n: int, horizon: int, chunk: int, budget_s: float 
     return {name: [1e3 * x for x in t[1:]] for name, t in times.items()}
 
 
-MAX_SPREAD = 0.25  # the unsteadiness (see choose) above which a verdict is not kept
+MAX_SPREAD = 0.25  # the unsteadiness (see choose) above which an unclear verdict is not kept
 _UNKEPT = {}  # such verdicts, for the rest of this process only
 
 
@@ -241,13 +241,16 @@ def choose(model: DisengagementModel, n: int, chunk: int) -> dict:
         candidates.setdefault(rollout.fused, rollout)
     times = _times_ms({NAMES[s]: r for s, r in candidates.items()}, n, model.config.horizon, rows)
     medians = {name: statistics.median(t) for name, t in times.items()}
+    quartiles = {name: statistics.quantiles(t, n=4) for name, t in times.items()}
     best = min(candidates, key=lambda s: medians[NAMES[s]])
-    # Interquartile range over median, the worst candidate's: other work on the cores makes it large,
-    # and a verdict measured then is used for this run only, not kept for every later one.
-    spread = max(q[2] / q[0] - 1 for q in (statistics.quantiles(t, n=4) for t in times.values()))
+    # Other work on the cores spreads the times (the worst candidate's interquartile range over its
+    # median). A verdict is kept for later runs if they were steady, or if the kernels won clearly
+    # (their upper quartile below the PyTorch ops' lower one); else it serves this run only.
+    spread = max(q[2] / q[0] - 1 for q in quartiles.values())
+    clear = best != () and quartiles[NAMES[best]][2] < quartiles[NAMES[()]][0]
     record = {"fused": list(best), "medians_ms": medians, "spread": spread}
     shown = "; ".join(f"{name} {ms:.2f}" for name, ms in medians.items())
-    if spread <= MAX_SPREAD:
+    if spread <= MAX_SPREAD or clear:
         kept = f"kept in {kernels.write_choice(key, record)}"
     else:
         _UNKEPT[str(key)] = record

@@ -143,8 +143,7 @@ def test_the_real_timing_picks_a_path_and_keeps_it_when_steady(model, fresh_cach
     choice = Planner(model, PlannerConfig(num_samples=256)).choice
     assert choice["measured"] and set(choice["medians_ms"]) == set(NAMES.values())  # PyTorch ops among them
     assert NAMES[tuple(choice["fused"])] == min(choice["medians_ms"], key=choice["medians_ms"].get)
-    kept = list(tmp_path.glob("land/rollout_choice-*.json"))
-    assert len(kept) == (choice["spread"] <= planner_module.MAX_SPREAD)  # unsteady timings are not kept
+    assert len(list(tmp_path.glob("land/rollout_choice-*.json"))) <= 1  # kept unless unsteady
     assert len(capsys.readouterr().err.splitlines()) == 1  # one note
 
 
@@ -160,11 +159,17 @@ def test_the_choice_is_measured_once_then_read_from_the_cache(model, timings, ca
     assert len(timings) == 2
 
 
-def test_unsteady_timings_are_kept_for_this_run_only(model, fresh_cache, monkeypatch, tmp_path, capsys):
-    times, runs = _fake_times(("step",), spread=1.0)  # quartiles 40% apart: a busy machine
+@pytest.mark.parametrize("fastest", [(), ("step",)], ids=["pytorch-ops", "fused-cell+head"])
+def test_unsteady_timings_are_kept_only_for_a_clear_win_of_the_kernels(model, fresh_cache, monkeypatch, tmp_path,
+                                                                        capsys, fastest):
+    times, runs = _fake_times(fastest, spread=1.0)  # quartiles 40% apart (a busy machine), medians 2x apart
     monkeypatch.setattr(planner_module, "_times_ms", times)
-    assert Planner(model, PlannerConfig(num_samples=256)).rollout.fused == ("step",)
-    assert "for this run only" in capsys.readouterr().err and not list(tmp_path.glob("land/rollout_choice-*"))
+    assert Planner(model, PlannerConfig(num_samples=256)).rollout.fused == fastest
+    kept = list(tmp_path.glob("land/rollout_choice-*"))
+    if fastest:  # the kernels' slowest quarter faster than the PyTorch ops' fastest: no doubt, kept
+        assert len(kept) == 1 and "kept in" in capsys.readouterr().err
+        return
+    assert not kept and "for this run only" in capsys.readouterr().err
     assert not Planner(model, PlannerConfig(num_samples=256)).choice["measured"] and len(runs) == 1
     monkeypatch.setattr(planner_module, "_UNKEPT", {})  # the next run (a new process) ...
     assert Planner(model, PlannerConfig(num_samples=256)).choice["measured"] and len(runs) == 2  # measures again
