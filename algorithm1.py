@@ -21,24 +21,27 @@ import collect
 import evaluate
 import train
 
-TRAIN_SEEDS = {"random": 1_000, "straight": 20_000, "land": 40_000}  # scene seeds, all < 100000 (test)
+TRAIN_SEEDS = {"random": 1_000, "straight": 20_000, "noisy": 30_000, "land": 40_000}  # first scenes, < 100000
+SEED_STRIDE = 1_000  # --seed k moves every collection's scenes, and the test sidewalks, by k x this
 
 
 @dataclass
 class Scale:
     random_km: float  # bootstrap data: a uniformly random policy ...
-    straight_km: float  # ... and the straight-ahead one
+    straight_km: float  # ... the straight-ahead one ...
+    noisy_km: float  # ... and an imperfect autonomy stack (the scripted policy plus correlated noise)
     land_km: float  # Alg. 1's second round: LaND collects with the first model
     steps: int  # training steps of the first model
     retrain_steps: int  # steps of the retrained model (continuing from the first) on all the data
     batch_size: int
     eval_km: float  # engaged km per policy on the test sidewalks (Table I: 2.3)
     num_samples: int  # planner samples N
+    colour_jitter: float = 0.0  # train.py --colour-jitter
 
 
-PAPER = Scale(random_km=6.0, straight_km=3.0, land_km=8.4, steps=6000, retrain_steps=3000, batch_size=64,
+PAPER = Scale(random_km=6.0, straight_km=3.0, noisy_km=0.0, land_km=8.4, steps=6000, retrain_steps=3000, batch_size=64,
               eval_km=2.3, num_samples=8192)  # 17.4 km of data, as the paper's dataset
-QUICK = Scale(random_km=0.6, straight_km=0.3, land_km=0.3, steps=600, retrain_steps=300, batch_size=32,
+QUICK = Scale(random_km=0.6, straight_km=0.3, noisy_km=0.0, land_km=0.3, steps=600, retrain_steps=300, batch_size=32,
               eval_km=0.3, num_samples=1024)
 
 
@@ -62,30 +65,35 @@ def step(name: str, main, argv: list[str], output: Path, fresh: bool) -> None:
     print(f"  ({time.monotonic() - start:.0f} s)")
 
 
-def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool) -> None:
+def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: int = 0) -> None:
     s = scale
+    scenes = {policy: str(first + SEED_STRIDE * seed) for policy, first in TRAIN_SEEDS.items()}
     bootstrap = []
-    for policy, km in [("random", s.random_km), ("straight", s.straight_km)]:
+    for policy, km in [("random", s.random_km), ("straight", s.straight_km), ("noisy", s.noisy_km)]:
+        if km <= 0:
+            continue
         out = data / f"round0_{policy}"
-        step("collect", collect.main, ["--sim", "--policy", policy, "--km", str(km), "--seed",
-                                        str(TRAIN_SEEDS[policy]), "--out", str(out)], out, fresh)
+        step("collect", collect.main, ["--sim", "--policy", policy, "--km", str(km), "--seed", scenes[policy],
+                                        "--out", str(out)], out, fresh)
         bootstrap.append(str(out))
     first = runs / "land_round0"
-    step("train", train.main, ["--data", *bootstrap, "--steps", str(s.steps), "--batch-size", str(s.batch_size),
-                               "--eval-every", str(max(s.steps // 6, 1)), "--out", str(first), "--overwrite"],
-         first / "model.safetensors", fresh)
+    jitter = ["--colour-jitter", str(s.colour_jitter)]
+    step("train", train.main, ["--data", *bootstrap, *jitter, "--steps", str(s.steps), "--batch-size", str(s.batch_size),
+                               "--eval-every", str(max(s.steps // 6, 1)), "--seed", str(seed), "--out", str(first),
+                               "--overwrite"], first / "model.safetensors", fresh)
     land_data = data / "round1_land"
     step("collect", collect.main, ["--sim", "--policy", "land", "--checkpoint", str(first / "model.safetensors"),
-                                   "--km", str(s.land_km), "--seed", str(TRAIN_SEEDS["land"]),
+                                   "--km", str(s.land_km), "--seed", scenes["land"],
                                    "--num-samples", str(s.num_samples), "--out", str(land_data)], land_data, fresh)
     final = runs / "land_round1"
-    step("train", train.main, ["--data", *bootstrap, str(land_data), "--init", str(first / "model.safetensors"),
+    step("train", train.main, ["--data", *bootstrap, str(land_data), *jitter, "--init", str(first / "model.safetensors"),
                                "--steps", str(s.retrain_steps), "--batch-size", str(s.batch_size),
-                               "--eval-every", str(max(s.retrain_steps // 3, 1)), "--out", str(final), "--overwrite"],
-         final / "model.safetensors", fresh)
+                               "--eval-every", str(max(s.retrain_steps // 3, 1)), "--seed", str(seed),
+                               "--out", str(final), "--overwrite"], final / "model.safetensors", fresh)
     step("evaluate", evaluate.main, ["--sim", "--policy", "straight", "random", "scripted",
                                      f"land={first / 'model.safetensors'}", f"land={final / 'model.safetensors'}",
                                      "--km", str(s.eval_km), "--num-samples", str(s.num_samples),
+                                     "--seed", str(evaluate.TEST_SEED_BASE + SEED_STRIDE * seed),
                                      "--out", str(results), "--overwrite"], results / "results.json", fresh)
 
 
@@ -93,11 +101,14 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="the CI-sized variant: minutes on a CPU")
     p.add_argument("--fresh", action="store_true", help="redo every stage, even where its output exists")
-    p.add_argument("--name", help="where to write: data/NAME, runs/NAME, results/NAME (default alg1[_quick])")
+    p.add_argument("--name", help="where to write: data/NAME, runs/NAME, results/NAME (default alg1[_quick][_seedK])")
+    p.add_argument("--seed", type=int, default=0, choices=range(10), metavar="K",
+                   help=f"0-9: moves every training and test scene by K x {SEED_STRIDE} and seeds the training")
     args = p.parse_args(argv)
-    name = args.name or ("alg1_quick" if args.quick else "alg1")
+    name = args.name or ("alg1_quick" if args.quick else "alg1") + (f"_seed{args.seed}" if args.seed else "")
     start = time.monotonic()
-    run(QUICK if args.quick else PAPER, Path("data") / name, Path("runs") / name, Path("results") / name, args.fresh)
+    run(QUICK if args.quick else PAPER, Path("data") / name, Path("runs") / name, Path("results") / name, args.fresh,
+        args.seed)
     print(f"\nAlgorithm 1 done in {(time.monotonic() - start) / 60:.1f} min: results/{name}/table.md, fig7.png")
     return 0
 

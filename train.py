@@ -42,6 +42,7 @@ class TrainConfig:
     rl_steps: int = 20_000  # kendall: offline DDPG steps (batch 256)
     batch_size: int = 32  # paper: 32
     lr: float = 1e-4  # Adam, paper: 1e-4
+    colour_jitter: float = 0.0  # land: per-image colour gains in [1 - x, 1 + x] (0: off, as the paper)
     l2: float = 1e-2  # L2 on kernels, as the original: l2 * mean_k 0.5 * mean(W_k^2)
     holdout: float = 0.1  # fraction of stretches held out
     eval_every: int = 1000
@@ -63,6 +64,8 @@ HELP = {
     "rl_steps": "kendall only: offline DDPG steps on the latent states",
     "batch_size": "minibatch size (paper: 32), half with a disengagement",
     "lr": "Adam learning rate (paper: 1e-4)",
+    "colour_jitter": "land only: scale each training image's colour channels and brightness by random factors "
+                     "in [1 - x, 1 + x] (0 = off, the paper's; against the test sidewalks' held-out colours)",
     "l2": "L2 weight on kernels (original code: 1e-2)",
     "holdout": "fraction of stretches held out for evaluation",
     "eval_every": "steps between holdout evaluations",
@@ -72,7 +75,7 @@ HELP = {
     "device": "auto | cpu | cuda",
     "overwrite": "replace the run already in --out (refused otherwise)",
 }
-RULES = {"horizon": flags.at_least(1), "steps": flags.at_least(1), "rl_steps": flags.at_least(1),
+RULES = {"colour_jitter": flags.between(0, 1, open_high=True), "horizon": flags.at_least(1), "steps": flags.at_least(1), "rl_steps": flags.at_least(1),
          "batch_size": flags.at_least(2), "lr": flags.POSITIVE, "l2": flags.NON_NEGATIVE,
          "holdout": flags.between(0, 1, open_high=True), "eval_every": flags.at_least(1),
          "eval_windows": flags.at_least(1), "seed": flags.at_least(0)}
@@ -117,6 +120,15 @@ def l2_penalty(model: torch.nn.Module, weight: float) -> torch.Tensor:
 def batch_tensors(frames, starts, actions, labels, device):
     images = torch.from_numpy(frames.image[starts]).to(device, non_blocking=True)
     return images, torch.from_numpy(actions).to(device), torch.from_numpy(labels).to(device)
+
+
+def jitter_colours(images: torch.Tensor, strength: float, generator: torch.Generator) -> torch.Tensor:
+    """uint8 (B, H, W, 3) with each image's channels scaled by gains in [1 - s, 1 + s] and its
+    brightness by another: the same scene under other paint and light, as the held-out palettes are."""
+    b = images.shape[0]
+    gains = 1 + strength * (2 * torch.rand(b, 1, 1, 3, generator=generator) - 1)
+    gains = gains * (1 + strength * (2 * torch.rand(b, 1, 1, 1, generator=generator) - 1))
+    return (images.float() * gains.to(images.device)).clamp_(0, 255).to(torch.uint8)
 
 
 @torch.no_grad()
@@ -182,9 +194,13 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     print(f"{len(train_w.starts)} training and {len(hold_w.starts)} holdout windows")
 
+    jitter = torch.Generator().manual_seed(cfg.seed)
+
     def update() -> float:
         idx, acts, labels = train_w.build(frames, train_w.balanced(cfg.batch_size, rng), rng, pad)
         images, acts, labels = batch_tensors(frames, idx, acts, labels, device)
+        if cfg.colour_jitter:
+            images = jitter_colours(images, cfg.colour_jitter, jitter)
         logits = model(images, acts)
         ce = torch.nn.functional.binary_cross_entropy_with_logits(logits, labels, reduction="none").sum(1).mean()
         loss = ce + l2_penalty(model, cfg.l2)  # eq. 1 + L2

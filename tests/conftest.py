@@ -28,3 +28,12 @@ def small_checkpoint(small_dataset, tmp_path_factory):
     assert train.main(["--data", str(small_dataset), "--steps", "400", "--batch-size", "32", "--eval-every", "400",
                        "--holdout", "0.25", "--out", str(out)]) == 0
     return out / "model.safetensors"
+
+
+def interruptible():
+    """preexec_fn for a child that a test stops with SIGINT: a shell that started the tests in the
+    background (`make test &`) left SIGINT ignored, and a child would inherit that."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+

@@ -15,7 +15,7 @@ from land.dataset import FEATURES, DatasetError, Frame, load, stretches
 from land.recorder import Recorder
 from land.spec import REASON_NONE
 
-from .conftest import ROOT
+from .conftest import ROOT, interruptible
 
 
 def _info(root):
@@ -144,7 +144,7 @@ def _collector(out, *extra):
     env = dict(os.environ, HF_HUB_OFFLINE="1", PYTHONUNBUFFERED="1")
     return subprocess.Popen([sys.executable, "collect.py", "--sim", "--policy", "random", "--km", "100",
                              "--commit-every", "1", "--out", str(out), *extra], cwd=ROOT, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
 
 
 def _wait_for_commits(root, episodes, proc, timeout=120):

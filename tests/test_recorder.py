@@ -19,7 +19,7 @@ from land.drive import run
 from land.recorder import Recorder
 from land.robot import SimRobot
 
-from .conftest import ROOT
+from .conftest import ROOT, interruptible
 from .test_collect import _collector, _info, _wait_for_commits
 
 ENV = dict(os.environ, HF_HUB_OFFLINE="1", PYTHONUNBUFFERED="1")
@@ -120,7 +120,7 @@ def test_a_signal_during_the_final_save_keeps_the_last_commit(base, tmp_path, si
     # A minute between commits: all 1,000 new frames wait for the final save (about 10 s).
     proc = subprocess.Popen([sys.executable, "collect.py", "--sim", "--policy", "straight", "--km", "0.5",
                              "--commit-every", "60", "--out", str(root), "--resume"], cwd=ROOT, env=ENV,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, preexec_fn=interruptible)
     err = _Stderr(proc)
     err.wait_for("saving the last 1000 frames")
     for k, sig in enumerate(signals):

@@ -24,7 +24,7 @@ from land.recorder import Recorder
 from land.spec import REASON_HUMAN, STEP_M
 from tools.jackal_emulator import JackalEmulator
 
-from .conftest import ROOT
+from .conftest import ROOT, interruptible
 
 SPEED = 2.0  # m/s: short drives, and a frame still lands every 0.5 m (the state comes every 4 cm)
 TICK_M = SPEED / P.STATE_HZ
@@ -332,7 +332,7 @@ drive(robot, policy, float("inf"))  # no try/finally here: the driver itself sto
 def test_the_laptop_sends_a_stop_on_ctrl_c_and_on_an_exception(still, ending):
     with JackalEmulator(watchdog_s=0.3) as emulator:
         child = subprocess.Popen([sys.executable, "-c", CHILD, str(ROOT), emulator.port, still, ending],
-                                 stderr=subprocess.PIPE, text=True)
+                                 stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
         wait_until(lambda: emulator.odometry > 0.3, 10.0)  # driving
         if ending == "ctrl-c":
             child.send_signal(2)
