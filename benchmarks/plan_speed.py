@@ -76,6 +76,8 @@ def main() -> None:
     else:
         why = "; ".join(f"{name} {ms:.2f} ms" for name, ms in choice["medians_ms"].items()) or "no kernels built"
         when = "measured now" if choice["measured"] else "as measured before, read from the cache"
+        if "spread" in choice:
+            when += f"; spread {choice['spread']:.0%}, other work {choice['other_cores']:.1f} cores"
         print(f"planner's rollout: {NAMES[planner.rollout.fused]}, the fastest here ({when}, medians: {why})")
     rng = np.random.default_rng(0)
     obs = Observation(rng.integers(0, 255, (96, 192, 3), dtype=np.uint8), True, False, 0, np.zeros(3), 0.0)

@@ -16,6 +16,7 @@ the same numbers as model.rollout). Which stages the kernels take is measured on
 size (`choose`) and kept beside the build, so that later runs only read it.
 """
 
+import os
 import statistics
 import sys
 import time
@@ -216,6 +217,27 @@ def _times_ms(rollouts: dict, n: int, horizon: int, chunk: int, budget_s: float 
     return {name: [1e3 * x for x in t[1:]] for name, t in times.items()}
 
 
+def _other_work():
+    """A function giving how many cores' worth of other processes ran since this call (where Linux's
+    /proc/stat tells; else 0): the machine's busy CPU time, less this process's, over the wall time."""
+    def busy():
+        try:
+            with open("/proc/stat") as f:
+                t = [int(x) for x in f.readline().split()[1:9]]  # user nice system idle iowait irq softirq steal
+            return (sum(t) - t[3] - t[4]) / os.sysconf("SC_CLK_TCK")
+        except (OSError, ValueError, IndexError):
+            return None
+
+    machine, ours, start = busy(), time.process_time(), time.perf_counter()
+
+    def since() -> float:
+        now = busy()
+        if machine is None or now is None:
+            return 0.0
+        return max(0.0, now - machine - (time.process_time() - ours)) / (time.perf_counter() - start)
+    return since
+
+
 MAX_SPREAD = 0.25  # the unsteadiness (see choose) above which an unclear verdict is not kept
 _UNKEPT = {}  # such verdicts, for the rest of this process only
 
@@ -239,22 +261,33 @@ def choose(model: DisengagementModel, n: int, chunk: int) -> dict:
     for stages in NAMES:  # those the kernels cannot take at these widths are left out
         rollout = FastRollout(model, stages)
         candidates.setdefault(rollout.fused, rollout)
+    other_work = _other_work()
     times = _times_ms({NAMES[s]: r for s, r in candidates.items()}, n, model.config.horizon, rows)
+    others = other_work()
     medians = {name: statistics.median(t) for name, t in times.items()}
     quartiles = {name: statistics.quantiles(t, n=4) for name, t in times.items()}
     best = min(candidates, key=lambda s: medians[NAMES[s]])
-    # Other work on the cores spreads the times (the worst candidate's interquartile range over its
-    # median). A verdict is kept for later runs if they were steady, or if the kernels won clearly
-    # (their upper quartile below the PyTorch ops' lower one); else it serves this run only.
+    # A verdict is kept for later runs only if no other work took the cores our threads ran on (it
+    # slows the PyTorch ops' many thread hand-offs far more than the kernels: 1.2 s against 0.3 s a
+    # rollout, steadily, with two threads on two busy cores), and if the times were steady (the worst
+    # candidate's interquartile range over its median) or the kernels won clearly (their upper
+    # quartile below the PyTorch ops' lower one); else it serves this run only.
     spread = max(q[2] / q[0] - 1 for q in quartiles.values())
     clear = best != () and quartiles[NAMES[best]][2] < quartiles[NAMES[()]][0]
-    record = {"fused": list(best), "medians_ms": medians, "spread": spread}
+    free = max(0, (os.cpu_count() or 1) - torch.get_num_threads())
+    record = {"fused": list(best), "medians_ms": medians, "spread": spread, "other_cores": others}
     shown = "; ".join(f"{name} {ms:.2f}" for name, ms in medians.items())
-    if spread <= MAX_SPREAD or clear:
+    if others > free + 0.25:
+        why = f"other work took {others:.1f} of the {free + torch.get_num_threads()} cores meanwhile"
+    elif spread > MAX_SPREAD and not clear:
+        why = f"the timings were unsteady (spread {spread:.0%}: a busy machine?)"
+    else:
+        why = None
+    if why is None:
         kept = f"kept in {kernels.write_choice(key, record)}"
     else:
         _UNKEPT[str(key)] = record
-        kept = f"for this run only: the timings were unsteady (spread {spread:.0%}: a busy machine?)"
+        kept = f"for this run only: {why}"
     print(f"land.planner: timed the rollout (N = {n}, H = {model.config.horizon}; medians in ms: {shown}): "
           f"using {NAMES[best]}, {kept}", file=sys.stderr)
     return {**record, "measured": True}

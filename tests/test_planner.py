@@ -2,6 +2,8 @@
 fused kernels, the behaviour."""
 
 import json
+import os
+import time
 
 import numpy as np
 import pytest
@@ -132,18 +134,24 @@ def fresh_cache(monkeypatch, tmp_path):
 
 
 @pytest.fixture
-def timings(fresh_cache, monkeypatch):
+def quiet(fresh_cache, monkeypatch):
+    """... and no other work on the machine while `choose` times."""
+    monkeypatch.setattr(planner_module, "_other_work", lambda: lambda: 0.0)
+
+
+@pytest.fixture
+def timings(quiet, monkeypatch):
     """Made-up steady timings: a list of the timing runs `choose` makes."""
     times, runs = _fake_times()
     monkeypatch.setattr(planner_module, "_times_ms", times)
     return runs
 
 
-def test_the_real_timing_picks_a_path_and_keeps_it_when_steady(model, fresh_cache, tmp_path, capsys):
+def test_the_real_timing_picks_the_fastest_candidate(model, fresh_cache, tmp_path, capsys):
     choice = Planner(model, PlannerConfig(num_samples=256)).choice
     assert choice["measured"] and set(choice["medians_ms"]) == set(NAMES.values())  # PyTorch ops among them
     assert NAMES[tuple(choice["fused"])] == min(choice["medians_ms"], key=choice["medians_ms"].get)
-    assert len(list(tmp_path.glob("land/rollout_choice-*.json"))) <= 1  # kept unless unsteady
+    assert len(list(tmp_path.glob("land/rollout_choice-*.json"))) <= 1  # kept unless the machine was busy
     assert len(capsys.readouterr().err.splitlines()) == 1  # one note
 
 
@@ -160,7 +168,7 @@ def test_the_choice_is_measured_once_then_read_from_the_cache(model, timings, ca
 
 
 @pytest.mark.parametrize("fastest", [(), ("step",)], ids=["pytorch-ops", "fused-cell+head"])
-def test_unsteady_timings_are_kept_only_for_a_clear_win_of_the_kernels(model, fresh_cache, monkeypatch, tmp_path,
+def test_unsteady_timings_are_kept_only_for_a_clear_win_of_the_kernels(model, quiet, monkeypatch, tmp_path,
                                                                         capsys, fastest):
     times, runs = _fake_times(fastest, spread=1.0)  # quartiles 40% apart (a busy machine), medians 2x apart
     monkeypatch.setattr(planner_module, "_times_ms", times)
@@ -173,6 +181,24 @@ def test_unsteady_timings_are_kept_only_for_a_clear_win_of_the_kernels(model, fr
     assert not Planner(model, PlannerConfig(num_samples=256)).choice["measured"] and len(runs) == 1
     monkeypatch.setattr(planner_module, "_UNKEPT", {})  # the next run (a new process) ...
     assert Planner(model, PlannerConfig(num_samples=256)).choice["measured"] and len(runs) == 2  # measures again
+
+
+def test_a_choice_timed_while_other_work_took_the_cores_is_not_kept(model, timings, monkeypatch, tmp_path,
+                                                                    capsys):
+    cores = os.cpu_count()
+    monkeypatch.setattr(planner_module, "_other_work", lambda: lambda: cores - torch.get_num_threads() + 0.5)
+    assert Planner(model, PlannerConfig(num_samples=256)).choice["measured"]
+    assert "other work took" in capsys.readouterr().err and not list(tmp_path.glob("land/rollout_choice-*"))
+    monkeypatch.setattr(planner_module, "_UNKEPT", {})  # the next run, on a quiet machine: measured, kept
+    monkeypatch.setattr(planner_module, "_other_work", lambda: lambda: 0.0)
+    assert Planner(model, PlannerConfig(num_samples=256)).choice["measured"] and len(timings) == 2
+    assert len(list(tmp_path.glob("land/rollout_choice-*"))) == 1
+
+
+def test_other_work_is_measured_in_cores():
+    other_work = planner_module._other_work()
+    time.sleep(0.2)  # this process idle: whatever ran was other work, at most every core
+    assert 0.0 <= other_work() <= os.cpu_count() + 0.5
 
 
 @pytest.mark.parametrize("damage", ["corrupt", "stale", "unknown-stage"])
