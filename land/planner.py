@@ -274,11 +274,11 @@ def choose(model: DisengagementModel, n: int, chunk: int) -> dict:
     # quartile below the PyTorch ops' lower one); else it serves this run only.
     spread = max(q[2] / q[0] - 1 for q in quartiles.values())
     clear = best != () and quartiles[NAMES[best]][2] < quartiles[NAMES[()]][0]
-    free = max(0, (os.cpu_count() or 1) - torch.get_num_threads())
+    cores = os.cpu_count() or 1
     record = {"fused": list(best), "medians_ms": medians, "spread": spread, "other_cores": others}
     shown = "; ".join(f"{name} {ms:.2f}" for name, ms in medians.items())
-    if others > free + 0.25:
-        why = f"other work took {others:.1f} of the {free + torch.get_num_threads()} cores meanwhile"
+    if others > max(0, cores - torch.get_num_threads()) + 0.25:  # more than the cores our threads leave
+        why = f"other work took {others:.1f} of the {cores} cores meanwhile"
     elif spread > MAX_SPREAD and not clear:
         why = f"the timings were unsteady (spread {spread:.0%}: a busy machine?)"
     else:
