@@ -8,7 +8,7 @@
       eq. 1 + L2, backward, Adam) with the default small encoder, against batch size 8, ..., 128, on
       1 km of random driving recorded with collect.py; the batch sizes in turn, the median of --rounds.
 
-    python benchmarks/scaling.py [--repeats 15] [--rounds 3] [--steps 30]     # about 3-5 minutes
+    python benchmarks/scaling.py [--threads 1] [--repeats 15] [--rounds 3] [--steps 30]   # about 2.5 minutes
 """
 
 import argparse
@@ -142,7 +142,8 @@ def main() -> None:
         rates = training_rates(data, args.rounds, args.steps)
     plot(by_n, by_h, rates, machine, Path(args.out))
 
-    print("\n| N | H | planning step, chosen | PyTorch ops only | ratio | rollout chosen |\n|---:|---:|---:|---:|---:|---|")
+    print("\n| N | H | planning step, chosen | PyTorch ops only | ratio | rollout chosen |")
+    print("|---:|---:|---:|---:|---:|---|")
     for r in by_n + by_h:
         print(f"| {r['N']} | {r['H']} | {r['chosen']:.1f} ms | {r['pytorch']:.1f} ms | "
               f"{r['pytorch'] / r['chosen']:.2f}x | {r['choice']} |")
