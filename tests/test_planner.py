@@ -61,7 +61,7 @@ def _fused_kernels():
     return kernels.load()
 
 
-@pytest.mark.parametrize("fused", list(NAMES), ids=[NAMES[s] for s in NAMES])
+@pytest.mark.parametrize("fused", list(NAMES), ids=["+".join(s) or "pytorch" for s in NAMES])
 @pytest.mark.parametrize("sizes", [{}, {"lstm": 24, "head": 12, "action_embedding": 8},
                                    {"head": 80, "action_embedding": 72}],  # wider than the kernels take
                          ids=["paper", "odd", "wide"])
@@ -218,7 +218,7 @@ def test_a_corrupt_or_stale_choice_is_measured_again(model, timings, tmp_path, d
     assert not Planner(model, PlannerConfig(num_samples=256)).choice["measured"]
 
 
-@pytest.mark.parametrize("fastest", list(NAMES), ids=[NAMES[s] for s in NAMES])
+@pytest.mark.parametrize("fastest", list(NAMES), ids=["+".join(s) or "pytorch" for s in NAMES])
 def test_the_fastest_path_is_chosen_and_plans_as_pytorch_does(model, fresh_cache, monkeypatch, fastest):
     monkeypatch.setattr(planner_module, "_times_ms", _fake_times(fastest)[0])  # as if so measured
     obs = Observation(np.random.default_rng(0).integers(0, 255, (96, 192, 3), dtype=np.uint8), True, False, 0,
