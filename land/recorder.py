@@ -15,7 +15,8 @@ The promises, each tested (tests/test_recorder.py) and measured (benchmarks/kill
   slower than the simulator (70-230 frames/s against 600-1500), so the producer waits for it: a
   batch is handed over when it is `commit_every_s` old or when it holds as many frames as the
   writer, at its measured speed, can commit in half that time. On a robot (2 frames/s) nothing
-  ever waits.
+  ever waits. (A reader holding the shared lock for long, such as a load() of a large dataset,
+  holds the swap back and can stretch one commit past the bound.)
 - A failed write (a full disk, a vanished drive) or a signal during the final save leaves the last
   commit intact and says so in one line.
 """
