@@ -37,6 +37,7 @@ class Scale:
     eval_km: float  # engaged km per policy on the test sidewalks (Table I: 2.3)
     num_samples: int  # planner samples N
     colour_jitter: float = 0.0  # train.py --colour-jitter
+    rounds: int = 1  # Alg. 1's rounds of driving with LaND, recording and retraining, land_km each
 
 
 PAPER = Scale(random_km=6.0, straight_km=3.0, noisy_km=0.0, land_km=8.4, steps=6000, retrain_steps=3000, batch_size=64,
@@ -81,15 +82,20 @@ def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: 
     step("train", train.main, ["--data", *bootstrap, *jitter, "--steps", str(s.steps), "--batch-size", str(s.batch_size),
                                "--eval-every", str(max(s.steps // 6, 1)), "--seed", str(seed), "--out", str(first),
                                "--overwrite"], first / "model.safetensors", fresh)
-    land_data = data / "round1_land"
-    step("collect", collect.main, ["--sim", "--policy", "land", "--checkpoint", str(first / "model.safetensors"),
-                                   "--km", str(s.land_km), "--seed", scenes["land"],
-                                   "--num-samples", str(s.num_samples), "--out", str(land_data)], land_data, fresh)
-    final = runs / "land_round1"
-    step("train", train.main, ["--data", *bootstrap, str(land_data), *jitter, "--init", str(first / "model.safetensors"),
-                               "--steps", str(s.retrain_steps), "--batch-size", str(s.batch_size),
-                               "--eval-every", str(max(s.retrain_steps // 3, 1)), "--seed", str(seed),
-                               "--out", str(final), "--overwrite"], final / "model.safetensors", fresh)
+    datasets, model = bootstrap, first
+    for r in range(1, s.rounds + 1):  # Alg. 1: drive with the latest model, record, retrain on everything
+        land_data = data / f"round{r}_land"
+        step("collect", collect.main, ["--sim", "--policy", "land", "--checkpoint", str(model / "model.safetensors"),
+                                       "--km", str(s.land_km), "--seed", str(int(scenes["land"]) + 100 * (r - 1)),
+                                       "--num-samples", str(s.num_samples), "--out", str(land_data)], land_data, fresh)
+        datasets = [*datasets, str(land_data)]
+        retrained = runs / f"land_round{r}"
+        step("train", train.main, ["--data", *datasets, *jitter, "--init", str(model / "model.safetensors"),
+                                   "--steps", str(s.retrain_steps), "--batch-size", str(s.batch_size),
+                                   "--eval-every", str(max(s.retrain_steps // 3, 1)), "--seed", str(seed),
+                                   "--out", str(retrained), "--overwrite"], retrained / "model.safetensors", fresh)
+        model = retrained
+    final = model
     step("evaluate", evaluate.main, ["--sim", "--policy", "straight", "random", "scripted",
                                      f"land={first / 'model.safetensors'}", f"land={final / 'model.safetensors'}",
                                      "--km", str(s.eval_km), "--num-samples", str(s.num_samples),
