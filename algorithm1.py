@@ -79,7 +79,8 @@ def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: 
         bootstrap.append(str(out))
     first = runs / "land_round0"
     jitter = ["--colour-jitter", str(s.colour_jitter)]
-    step("train", train.main, ["--data", *bootstrap, *jitter, "--steps", str(s.steps), "--batch-size", str(s.batch_size),
+    step("train", train.main, ["--data", *bootstrap, *jitter, "--steps", str(s.steps),
+                               "--batch-size", str(s.batch_size),
                                "--eval-every", str(max(s.steps // 6, 1)), "--seed", str(seed), "--out", str(first),
                                "--overwrite"], first / "model.safetensors", fresh)
     datasets, model = bootstrap, first

@@ -18,10 +18,10 @@ import numpy as np
 
 from land import flags, jackal, planner, viewer
 from land.dataset import DatasetError
-from land.recorder import Recorder
 from land.drive import reason_counts, run
 from land.model import CheckpointError, load
 from land.planner import Planner
+from land.recorder import Recorder
 from land.robot import make_robot
 
 

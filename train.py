@@ -75,7 +75,8 @@ HELP = {
     "device": "auto | cpu | cuda",
     "overwrite": "replace the run already in --out (refused otherwise)",
 }
-RULES = {"colour_jitter": flags.between(0, 1, open_high=True), "horizon": flags.at_least(1), "steps": flags.at_least(1), "rl_steps": flags.at_least(1),
+RULES = {"colour_jitter": flags.between(0, 1, open_high=True),
+         "horizon": flags.at_least(1), "steps": flags.at_least(1), "rl_steps": flags.at_least(1),
          "batch_size": flags.at_least(2), "lr": flags.POSITIVE, "l2": flags.NON_NEGATIVE,
          "holdout": flags.between(0, 1, open_high=True), "eval_every": flags.at_least(1),
          "eval_windows": flags.at_least(1), "seed": flags.at_least(0)}

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .spec import FPS, IMAGE_HEIGHT, IMAGE_WIDTH, REASON_NONE, SPEED_MPS
+from .spec import IMAGE_HEIGHT, IMAGE_WIDTH, REASON_NONE, SPEED_MPS
 
 os.environ.setdefault("HF_HUB_DISABLE_PROGRESS_BARS", "1")
 

@@ -36,8 +36,19 @@ from pathlib import Path
 
 import numpy as np
 
-from .dataset import FEATURES, FPS, TASK, DatasetError, Frame, check_files, check_schema, quiet_datasets, \
-    read_info, repo_id_for, sibling
+from .dataset import (
+    FEATURES,
+    TASK,
+    DatasetError,
+    Frame,
+    check_files,
+    check_schema,
+    quiet_datasets,
+    read_info,
+    repo_id_for,
+    sibling,
+)
+from .spec import FPS
 
 INITIAL_FRAMES_PER_S = 50.0  # the writer's speed assumed until a batch has been timed (measured: 70-230)
 BATCH_TIME_SHARE = 0.5  # a batch should take at most this share of commit_every_s to write
@@ -177,7 +188,8 @@ class Recorder:
             shutil.rmtree(self.staging, ignore_errors=True)
             self._lock.release()
             if isinstance(e, OSError):
-                raise DatasetError(f"cannot record into {self.root}: {_why(e, self.root.parent)}; nothing in it was changed") from None
+                why = _why(e, self.root.parent)
+                raise DatasetError(f"cannot record into {self.root}: {why}; nothing in it was changed") from None
             raise
         self._episodes: list[tuple[bool, list[Frame]]] = []  # finished, not yet committed: (continued, frames)
         self._current: list[Frame] = []

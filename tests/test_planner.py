@@ -10,8 +10,8 @@ import pytest
 import torch
 
 from land import kernels
-from land.model import DisengagementModel, ModelConfig
 from land import planner as planner_module
+from land.model import DisengagementModel, ModelConfig
 from land.planner import NAMES, FastRollout, Planner, PlannerConfig, paths_of
 from land.robot import Observation
 
