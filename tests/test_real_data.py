@@ -103,7 +103,8 @@ def authors(tmp_path_factory):
     written = {name: write_rollout(folder / name, n, c, seed=i, column=name.startswith("sub/"))
                for i, (name, (n, c)) in enumerate(GOOD.items())}
     write_rollout(folder / "m_missing_key.hdf5", 9, **{"commands/dt": None})
-    write_rollout(folder / "n_undecodable.hdf5", 9, **{"images/front": np.random.default_rng(0).integers(0, 255, 5000, np.uint8)})
+    noise = np.random.default_rng(0).integers(0, 255, 5000, np.uint8)
+    write_rollout(folder / "n_undecodable.hdf5", 9, **{"images/front": noise})
     write_rollout(folder / "o_lengths.hdf5", 9, **{"commands/turn": np.zeros(8, np.float32)})
     write_rollout(folder / "p_fewer_frames.hdf5", 9, **{"images/front": h264(raw_frames(8, 0))})
     (folder / "q_not_hdf5.hdf5").write_text("a note someone left in the folder\n")
@@ -242,7 +243,8 @@ def test_train_evaluate_and_offline_eval_on_the_converted_data(authors, tmp_path
     frames = load([data], images=False)
     replayed = np.flatnonzero(np.isin(frames.stretch, [row["stretch"] for row in rows[:2]]))
     assert table["frame"] == replayed.tolist() and summary["replayed_frames"] == len(replayed)
-    np.testing.assert_allclose([v[0] for v in table["/turn/recorded:Scalars:scalars"]], frames.turn[replayed], rtol=1e-6)
+    recorded = [v[0] for v in table["/turn/recorded:Scalars:scalars"]]
+    np.testing.assert_allclose(recorded, frames.turn[replayed], rtol=1e-6)
     planned = np.array([v[0] for v in table["/turn/planned:Scalars:scalars"]])
     assert np.isfinite(planned).all() and (np.abs(planned) <= 0.5).all()
 

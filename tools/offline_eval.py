@@ -68,8 +68,7 @@ def window_scores(model, frames, windows: Windows, pad, batch: int = 512):
         idx, acts, lab = windows.build(frames, windows.starts[s:s + batch], rng, pad)
         probs.append(torch.sigmoid(model(torch.from_numpy(frames.image[idx]), torch.from_numpy(acts))).numpy())
         labels.append(lab)
-    h = windows.horizon
-    return (np.concatenate(probs) if probs else np.zeros((0, h)), np.concatenate(labels) if labels else np.zeros((0, h)))
+    return np.concatenate(probs), np.concatenate(labels)  # main() refuses data without a window
 
 
 def per_rollout(frames, windows: Windows, probs, labels) -> list[dict]:
