@@ -14,7 +14,7 @@ import shlex
 import shutil
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import collect
@@ -111,11 +111,18 @@ def main(argv=None) -> int:
     p.add_argument("--name", help="where to write: data/NAME, runs/NAME, results/NAME (default alg1[_quick][_seedK])")
     p.add_argument("--seed", type=int, default=0, choices=range(10), metavar="K",
                    help=f"0-9: moves every training and test scene by K x {SEED_STRIDE} and seeds the training")
+    p.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE",
+                   help="change fields of the scale for an experiment, e.g. --set rounds=4 eval_km=0.6 "
+                        f"(fields: {', '.join(Scale.__dataclass_fields__)})")
     args = p.parse_args(argv)
+    scale = QUICK if args.quick else PAPER
+    try:
+        scale = replace(scale, **{k: type(getattr(scale, k))(v) for k, v in (f.split("=", 1) for f in args.set)})
+    except (ValueError, TypeError, AttributeError) as e:
+        p.error(f"--set takes FIELD=VALUE with a field of the scale ({e})")
     name = args.name or ("alg1_quick" if args.quick else "alg1") + (f"_seed{args.seed}" if args.seed else "")
     start = time.monotonic()
-    run(QUICK if args.quick else PAPER, Path("data") / name, Path("runs") / name, Path("results") / name, args.fresh,
-        args.seed)
+    run(scale, Path("data") / name, Path("runs") / name, Path("results") / name, args.fresh, args.seed)
     print(f"\nAlgorithm 1 done in {(time.monotonic() - start) / 60:.1f} min: results/{name}/table.md, fig7.png")
     return 0
 
