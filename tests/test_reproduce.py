@@ -3,6 +3,8 @@
 import json
 from pathlib import Path
 
+import pytest
+
 import reproduce
 
 
@@ -86,3 +88,35 @@ def test_algorithm1_passes_overwrite_to_the_stages_it_redoes(tmp_path, monkeypat
     algorithm1.run(algorithm1.QUICK, tmp_path / "data", tmp_path / "runs", tmp_path / "results", fresh=True)
     assert [script for script, _ in seen] == ["collect", "collect", "train", "collect", "train", "evaluate"]
     assert all(args.overwrite for script, args in seen if script != "collect")
+
+
+def test_algorithm1_seed_and_set_move_the_scenes_and_change_the_scale(tmp_path, monkeypatch):
+    import algorithm1
+    import collect
+    import evaluate
+    import train
+
+    seen = []
+
+    def fake(module):  # the script's real parser; nothing runs
+        def main(argv):
+            args = module.parse_args(argv)
+            seen.append((module.__name__, args))
+            Path(args.out).mkdir(parents=True, exist_ok=True)
+            return 0
+        return main
+
+    for module in (collect, train, evaluate):
+        monkeypatch.setattr(module, "main", fake(module))
+    monkeypatch.chdir(tmp_path)
+    assert algorithm1.main(["--quick", "--seed", "2", "--set", "rounds=2", "noisy_km=0.2"]) == 0
+    scripts = [script for script, _ in seen]
+    assert scripts == ["collect"] * 3 + ["train"] + ["collect", "train"] * 2 + ["evaluate"]
+    first_scenes = [args.seed for script, args in seen if script == "collect"]
+    assert first_scenes == [3000, 22000, 32000, 42000, 42100]  # every band moved by 2 x 1000; rounds apart
+    assert [args.seed for script, args in seen if script == "evaluate"] == [102000]
+    assert {args.seed for script, args in seen if script == "train"} == {2}
+    for bad in (["--set", "rounds"], ["--set", "rounds=two"], ["--set", "nonsense=1"]):
+        with pytest.raises(SystemExit) as e:
+            algorithm1.main(["--quick", *bad])
+        assert e.value.code == 2
