@@ -117,12 +117,13 @@ def base(tmp_path_factory):
 def test_a_signal_during_the_final_save_keeps_the_last_commit(base, tmp_path, signals, code):
     root = tmp_path / "ds"
     shutil.copytree(base, root)
-    # A minute between commits: all 1,000 new frames wait for the final save (about 10 s).
-    proc = subprocess.Popen([sys.executable, "collect.py", "--sim", "--policy", "straight", "--km", "0.5",
-                             "--commit-every", "60", "--out", str(root), "--resume"], cwd=ROOT, env=ENV,
+    # Two minutes between commits (a first batch of up to 3,000 frames): all 2,500 new frames wait
+    # for the final save, several seconds, in which both signals arrive.
+    proc = subprocess.Popen([sys.executable, "collect.py", "--sim", "--policy", "straight", "--km", "1.25",
+                             "--commit-every", "120", "--out", str(root), "--resume"], cwd=ROOT, env=ENV,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, preexec_fn=interruptible)
     err = _Stderr(proc)
-    err.wait_for("saving the last 1000 frames")
+    err.wait_for("saving the last 2500 frames")
     for k, sig in enumerate(signals):
         if k:
             err.wait_for("Ctrl-C again to stop now")
@@ -131,7 +132,7 @@ def test_a_signal_during_the_final_save_keeps_the_last_commit(base, tmp_path, si
     time.sleep(0.2)
     line = _last_line(err.text)
     assert "Traceback" not in err.text and "stopped during the final save" in line, err.text[-2000:]
-    assert "keeps its last commit" in line and "and 100 frames; 1000 newer frames were not saved" in line
+    assert "keeps its last commit" in line and "and 100 frames; 2500 newer frames were not saved" in line
     assert len(load([root])) == 100
     assert collect.main(["--sim", "--policy", "straight", "--km", "0.05", "--out", str(root), "--resume"]) == 0
     assert len(load([root])) == 200 and not (tmp_path / ".ds.staging").exists()
