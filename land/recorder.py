@@ -131,21 +131,17 @@ def _clone(src: Path, dst: Path) -> None:
             os.link(path, target)
 
 
+@contextlib.contextmanager
 def _sigint_deferred():
     """Hold SIGINT (Ctrl-C) until the block is done; threads started inside never receive it."""
     main = threading.current_thread() is threading.main_thread() and hasattr(signal, "pthread_sigmask")
-
-    @contextlib.contextmanager
-    def block():
+    if main:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
         if main:
-            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        try:
-            yield
-        finally:
-            if main:
-                signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
-
-    return block()
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 def _why(e: BaseException, where: Path) -> str:
