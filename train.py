@@ -43,6 +43,7 @@ class TrainConfig:
     batch_size: int = 32  # paper: 32
     lr: float = 1e-4  # Adam, paper: 1e-4
     colour_jitter: float = 0.0  # land: per-image colour gains in [1 - x, 1 + x] (0: off, as the paper)
+    mirror: bool = False  # land: half the windows mirrored, image flipped left-right and turns negated
     l2: float = 1e-2  # L2 on kernels, as the original: l2 * mean_k 0.5 * mean(W_k^2)
     holdout: float = 0.1  # fraction of stretches held out
     eval_every: int = 1000
@@ -64,6 +65,8 @@ HELP = {
     "rl_steps": "kendall only: offline DDPG steps on the latent states",
     "batch_size": "minibatch size (paper: 32), half with a disengagement",
     "lr": "Adam learning rate (paper: 1e-4)",
+    "mirror": "land only: mirror half the training windows (image flipped left-right, heading changes negated), "
+              "so that which side is safe must be read from the image, not from the turns' statistics",
     "colour_jitter": "land only: scale each training image's colour channels and brightness by random factors "
                      "in [1 - x, 1 + x] (0 = off, the paper's; against the test sidewalks' held-out colours)",
     "l2": "L2 weight on kernels (original code: 1e-2)",
@@ -202,6 +205,10 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
         images, acts, labels = batch_tensors(frames, idx, acts, labels, device)
         if cfg.colour_jitter:
             images = jitter_colours(images, cfg.colour_jitter, jitter)
+        if cfg.mirror:  # the camera is centred and symmetric: a mirrored window is a real one of a mirrored world
+            flip = torch.rand(len(images), generator=jitter) < 0.5
+            images = torch.where(flip[:, None, None, None], images.flip(2), images)
+            acts = torch.where(flip[:, None], -acts, acts)
         logits = model(images, acts)
         ce = torch.nn.functional.binary_cross_entropy_with_logits(logits, labels, reduction="none").sum(1).mean()
         loss = ce + l2_penalty(model, cfg.l2)  # eq. 1 + L2
