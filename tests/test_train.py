@@ -106,3 +106,20 @@ def test_an_existing_run_is_replaced_only_with_overwrite(small_dataset, small_ch
     assert {p.name: p.read_bytes() for p in run.iterdir()} == before  # untouched
     assert train.main(argv + ["--overwrite"]) == 0
     assert (run / "model.safetensors").read_bytes() != before["model.safetensors"]
+
+
+def test_mirrored_and_colour_jittered_windows_are_real_windows_of_another_world():
+    import torch
+
+    images = torch.randint(0, 256, (64, 96, 192, 3), dtype=torch.uint8)
+    jittered = train.jitter_colours(images, 0.3, torch.Generator().manual_seed(0))
+    ratio = jittered.float().mean((1, 2)) / images.float().mean((1, 2))  # per image and channel
+    assert jittered.dtype == torch.uint8 and jittered.shape == images.shape
+    assert ((ratio > 0.45) & (ratio < 1.75)).all() and ratio.std() > 0.05  # gains in [0.7, 1.3]^2, varied
+
+
+def test_training_with_mirror_and_colour_jitter_runs(small_dataset, tmp_path):
+    out = tmp_path / "augmented"
+    assert train.main(["--data", str(small_dataset), "--steps", "4", "--batch-size", "8", "--eval-every", "4",
+                       "--mirror", "--colour-jitter", "0.2", "--out", str(out)]) == 0
+    assert (out / "model.safetensors").exists()
