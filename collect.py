@@ -1,7 +1,7 @@
 """Stage 1 (paper III-A, Alg. 1 lines 4-12): drive and record a disengagement dataset.
 
     python collect.py --sim --policy scripted --km 2 --out data/sim_scripted
-    python collect.py --sim --policy land --checkpoint runs/land/model.pt --km 1 --out data/sim_land
+    python collect.py --sim --policy land --checkpoint runs/land/model.safetensors --km 1 --out data/sim_land
     python collect.py --robot /dev/ttyUSB0 --policy land --checkpoint CKPT --out data/jackal_day1
 
 Writes a LeRobot v3.0 dataset (land/dataset.py: one episode per engaged stretch, a frame every
@@ -32,7 +32,8 @@ def parse_args(argv=None):
     where.add_argument("--sim", action="store_true", help="drive the 2D sidewalk simulator (sim2d/)")
     where.add_argument("--robot", metavar="PORT", help="drive the Jackal through the serial shim on PORT")
     p.add_argument("--policy", default="scripted",
-                   help="straight | random | scripted (sim only, reads the map) | land | bc | kendall")
+                   help="straight | random | scripted (sim only, reads the map) | noisy (scripted plus "
+                        "correlated noise, sim only) | land | bc | kendall")
     p.add_argument("--checkpoint", help="model checkpoint for the learned policies (land, bc, kendall)")
     amount = p.add_mutually_exclusive_group()
     amount.add_argument("--km", type=float, help="kilometres of engaged driving to record (paper: 17.4)")
