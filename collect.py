@@ -17,7 +17,7 @@ import sys
 
 import numpy as np
 
-from land import jackal, planner, viewer
+from land import flags, jackal, planner, viewer
 from land.dataset import DatasetError, push_to_hub, scene_seeds
 from land.drive import reason_counts, run
 from land.model import CheckpointError
@@ -27,7 +27,7 @@ from land.robot import add_sim_arguments, make_robot
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = flags.Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--sim", action="store_true", help="drive the 2D sidewalk simulator (sim2d/)")
     where.add_argument("--robot", metavar="PORT", help="drive the Jackal through the serial shim on PORT")
@@ -53,12 +53,10 @@ def parse_args(argv=None):
     args = p.parse_args(argv)
     if args.km is None and args.episodes is None:
         args.km = 1.0
-    if args.km is not None and not 0 < args.km < math.inf or args.episodes is not None and args.episodes <= 0:
-        p.error("--km and --episodes must be positive and finite")
-    if not 1 <= args.commit_every < math.inf:  # also refuses nan; below 1 s a commit's fixed cost dominates
-        p.error("--commit-every must be at least 1 second (and finite)")
-    if args.seed < 0:
-        p.error("--seed must be >= 0")
+    # Below 1 s between commits a commit's fixed cost (finalize, sync, swap) dominates.
+    flags.check(p, args, {"km": flags.POSITIVE, "episodes": flags.at_least(1), "seed": flags.at_least(0),
+                          "commit_every": (lambda v: 1 <= v < math.inf, "at least 1 second and finite"),
+                          **flags.PLANNER, "speed": flags.SPEED})
     return args
 
 

@@ -39,8 +39,7 @@ def parse_args(argv=None):
     planner.add_arguments(p)
     jackal.add_arguments(p)
     args = p.parse_args(argv)
-    flags.check(p, args, {"km": flags.POSITIVE, "seed": flags.at_least(0), **flags.PLANNER,
-                          "speed": (lambda v: 0 < v <= jackal.MAX_SPEED, f"in (0, {jackal.MAX_SPEED:g}] m/s")})
+    flags.check(p, args, {"km": flags.POSITIVE, "seed": flags.at_least(0), **flags.PLANNER, "speed": flags.SPEED})
     if args.robot and not args.out:
         args.out = time.strftime("data/jackal_land_%Y%m%d-%H%M%S")
     return args

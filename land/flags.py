@@ -5,6 +5,8 @@ no sense (nan, inf, or out of its range) is refused by argparse in one line, bef
 import argparse
 import math
 
+from .spec import MAX_SPEED_MPS
+
 # (test, what a value must be); nan fails every comparison, so each test also refuses it
 POSITIVE = (lambda v: 0 < v < math.inf, "positive and finite")
 NON_NEGATIVE = (lambda v: 0 <= v < math.inf, ">= 0 and finite")
@@ -20,6 +22,8 @@ def between(low: float, high: float, open_high: bool = False):
         return (lambda v: low <= v < high, f"in [{low:g}, {high:g})")
     return (lambda v: low <= v <= high, f"in [{low:g}, {high:g}]")
 
+
+SPEED = (lambda v: 0 < v <= MAX_SPEED_MPS, f"in (0, {MAX_SPEED_MPS:g}] m/s")  # --speed, up to the Jackal's top speed
 
 # the planner's flags (land/planner.add_arguments)
 PLANNER = {"num_samples": at_least(1), "sigma": NON_NEGATIVE, "beta": between(0, 1), "gamma": NON_NEGATIVE,

@@ -28,9 +28,9 @@ import serial
 from . import protocol as P
 from .camera import Fisheye, open_camera
 from .robot import Observation
-from .spec import REASON_HUMAN, REASON_NONE, SPEED_MPS, STEP_M, TURN_LIMIT
+from .spec import MAX_SPEED_MPS, REASON_HUMAN, REASON_NONE, SPEED_MPS, STEP_M, TURN_LIMIT
 
-MAX_SPEED = 2.0  # m/s, the Jackal's top speed
+MAX_SPEED = MAX_SPEED_MPS  # m/s (land/spec.py)
 # A State may move the robot at most MAX_SPEED * (time since the reference State + JUMP_SLACK_S):
 # the bridge's odometry may lag by up to 0.5 s before it says ODOMETRY_STALE, and states queue up.
 JUMP_SLACK_S = 1.0
