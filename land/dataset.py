@@ -213,8 +213,9 @@ def load(roots, images: bool = True) -> Frames:
         if not root.exists():
             raise DatasetError(f"{root} does not exist")
         with reading(root):  # the last commit, whole, even while a recorder appends to it
-            check_schema(read_info(root)["features"], root)
-            if read_info(root)["total_frames"] == 0:
+            info = read_info(root)
+            check_schema(info["features"], root)
+            if info["total_frames"] == 0:
                 raise DatasetError(f"{root} is empty")
             check_files(root)
             try:
