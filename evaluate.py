@@ -6,9 +6,10 @@
 Drives every policy over the same test sidewalks (scenes 100000 and up, with held-out colours and
 layouts) for a fixed engaged distance with the simulated safety monitor, records every trajectory
 (a stretch of engaged autonomy) with its length and the reason it ended, and writes:
-results.json, table.md (like Table I) and fig7.png (fraction of trajectories vs distance travelled
-before disengagement). With --dataset it computes the same statistics from recorded datasets,
-whose frames are 0.5 m apart.
+results.json, table.md (like Table I) and fig7.png (the fraction of trajectories longer than x, for
+each distance x). A trajectory ends at a disengagement or at the end of the drive, not where the
+sim chains one 250 m scene on to the next. With --dataset it computes the same statistics from
+recorded datasets, whose frames are 0.5 m apart.
 """
 
 import argparse
@@ -57,8 +58,10 @@ def evaluate_policy(name: str, checkpoint: str, robot, policy, args) -> dict:
     log, status = run(robot, policy, args.km * 1000, None, f"evaluate {name}")
     if status:
         raise KeyboardInterrupt if status == 130 else RuntimeError(f"evaluation of {name} stopped")
-    trajectories = [{"metres": s.metres, "disengaged": s.disengaged, "reason": s.reason, "scene": s.scene_seed}
-                    for s in log.stretches]
+    # A trajectory carries on through the sim's scene changes (land/drive.py): scene is where it
+    # started, last_scene where it ended.
+    trajectories = [{"metres": s.metres, "disengaged": s.disengaged, "reason": s.reason, "scene": s.scene_seed,
+                     "last_scene": s.last_scene_seed} for s in log.stretches]
     label = f"{name} ({Path(checkpoint).parent.name})" if checkpoint else name
     return summarise(label, trajectories, checkpoint or None)
 
@@ -70,6 +73,9 @@ def summarise(name: str, trajectories: list[dict], checkpoint=None) -> dict:
 
 
 def from_datasets(paths: list[str]) -> list[dict]:
+    """Statistics of recorded datasets. Their episodes end at sim scene changes (land/drive.py) and
+    nothing in the schema links the next one across it, so from a sim recording a trajectory is cut at
+    every scene change: the average is the same as the drive's, the median, longest and > 50 m not."""
     results = []
     for path in paths:
         frames = load([path], images=False)
@@ -92,23 +98,36 @@ def average(r: dict) -> str:
     return f"{r['average_m']:.1f}" if r["average_m"] is not None else f"> {r['distance_m']:.0f} (none)"
 
 
-def plot_fig7(results: list[dict], path: Path, title: str) -> None:
+def legend_label(r: dict) -> str:
+    """One run's Fig. 7 legend entry: the statistic of Table I, named."""
+    if r["average_m"] is None:
+        return f"{r['policy']}: no disengagement in {r['distance_m']:.0f} m"
+    return f"{r['policy']}: {r['average_m']:.1f} m per disengagement"
+
+
+def plot_fig7(results: list[dict], path: Path, title: str, labels: list[str] | None = None):
+    """Fig. 7: for each x, the fraction of trajectories longer than x. A linear x axis from 0, so the
+    50 m line and the longest trajectory read off directly. labels: the legend entries
+    (default legend_label(r), which is right for one run; pooled curves need their own). Returns the
+    (closed) figure, for a reader of its axes."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for r in results:
+    fig, ax = plt.subplots(figsize=(7, 5), layout="constrained")
+    longest = max([r["longest_m"] for r in results] + [50.0])
+    for r, label in zip(results, labels or [legend_label(r) for r in results]):
         x, frac = survival_curve([t["metres"] for t in r["trajectories_list"]])
-        ax.step(x, frac, where="post", label=f"{r['policy']} ({average(r)} m)")
+        ax.step(x, frac, where="post", label=label)
     ax.axvline(50, color="grey", lw=0.8, ls=":")
-    ax.set(xlabel="distance travelled before disengagement (m)", ylabel="fraction of trajectories",
-           xscale="symlog", ylim=(0, 1.02), title=title)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    ax.annotate("50 m", (50, 1.0), xytext=(3, -3), textcoords="offset points", va="top", color="grey", fontsize=8)
+    ax.set(xlabel="x: distance travelled (m)", ylabel="fraction of trajectories longer than x",
+           xlim=(0, 1.05 * longest), ylim=(0, 1.02), title=title)
+    fig.legend(loc="outside lower center", fontsize=8)  # below the axes: never over a curve
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return fig
 
 
 def write(results: list[dict], out: Path, title: str) -> None:

@@ -138,6 +138,24 @@ def table2(results: dict, s: Scale) -> str:
             f"sidewalk, {s.seeds} training seeds.\n")
 
 
+def fig7(results: dict, s: Scale, path: Path):
+    """Fig. 7's curves pool the seeds' trajectories; the legend gives Table I's figure (the mean of the
+    seeds' averages) and names it, with the pooled one (all metres / all disengagements) beside it."""
+    methods = ("land", "bc", "kendall")
+    pooled = [evaluate.summarise(NAMES[m], [t for r in results["table1"][m] for t in r["trajectories_list"]])
+              for m in methods]
+    labels = []
+    for m, p in zip(methods, pooled):
+        runs = results["table1"][m]
+        mean = mean_std([r["average_m"] for r in runs])[0]
+        labels.append(f"{NAMES[m]}: {mean:.1f} m per disengagement, mean of {len(runs)} seeds "
+                      f"({evaluate.average(p)} m pooled)")
+    pooled.append(evaluate.summarise("Straight ahead", results["straight"]["trajectories_list"]))
+    labels.append(evaluate.legend_label(pooled[-1]) + " (one run: nothing to train)")
+    return evaluate.plot_fig7(pooled, path, f"{s.table1_km:g} km of test sidewalks x {s.seeds} seeds, "
+                              "trajectories pooled over seeds", labels)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     scale = p.add_mutually_exclusive_group()
@@ -209,10 +227,7 @@ def main(argv=None) -> int:
     (out / "results.json").write_text(json.dumps(results, indent=1))
     (out / "table1.md").write_text(table1(results, s))
     (out / "table2.md").write_text(table2(results, s))
-    pooled = [evaluate.summarise(NAMES[m], [t for r in results["table1"][m] for t in r["trajectories_list"]])
-              for m in ("land", "bc", "kendall")]
-    pooled.append(evaluate.summarise("Straight ahead", results["straight"]["trajectories_list"]))
-    evaluate.plot_fig7(pooled, out / "fig7.png", f"{s.table1_km:g} km of test sidewalks x {s.seeds} seeds")
+    fig7(results, s, out / "fig7.png")
     print("\n" + table1(results, s) + "\n" + table2(results, s))
     print("times (min): " + ", ".join(f"{k} {v:.1f}" for k, v in times.items()))
     print(f"wrote {out}/results.json, table1.md, table2.md, fig7.png")

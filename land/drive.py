@@ -25,9 +25,10 @@ class Stretch:
     """One trajectory: a continuous stretch of engaged autonomy."""
 
     metres: float
-    disengaged: bool  # False: cut short by the end of the drive or of the scene
+    disengaged: bool  # False: cut short by the end of the drive (or, on the robot, of engagement)
     reason: int = REASON_NONE
-    scene_seed: int = -1
+    scene_seed: int = -1  # the sim scene it started in (-1 on the robot)
+    last_scene_seed: int = -1  # the one it ended in: a stretch carries on through the sim's scene changes
 
 
 @dataclass
@@ -35,6 +36,7 @@ class DriveLog:
     stretches: list[Stretch] = field(default_factory=list)
     metres: float = 0.0
     frames: int = 0
+    episodes: int = 0  # dataset episodes ended: every stretch's end, and every sim scene change
 
     @property
     def disengagements(self) -> int:
@@ -50,19 +52,28 @@ def reason_counts(log: DriveLog) -> dict[str, int]:
 
 
 def drive(robot: Robot, policy, metres: float, recorder: Recorder | None = None, progress=None,
-          viewer=None, max_stretches: int | None = None) -> DriveLog:
-    """Drive `metres` of engaged autonomy (or until `max_stretches` have ended) and log every stretch.
+          viewer=None, max_episodes: int | None = None) -> DriveLog:
+    """Drive `metres` of engaged autonomy (or until `max_episodes` dataset episodes have ended) and
+    log every stretch.
 
-    policy(observation) -> heading change; policy.reset() (if it has one) at every new stretch.
+    policy(observation) -> heading change; policy.reset() (if it has one) at every new stretch and
+    every scene change.
+
+    A stretch (the paper's trajectory, Fig. 7) ends only where engagement ends: a disengagement, or a
+    re-engagement (`new_stretch`), or the end of the drive. When the sim chains on into the next scene
+    (the scene seed changes), the robot is still engaged and the stretch carries on; the dataset
+    episode ends there all the same, because the world jumps: the robot is put at the start of a new
+    sidewalk, so the image and pose jump, and no training window a_{t:t+H} (land/windows.py) may
+    reach across from one scene's image into the next scene's outcomes.
     """
     log = DriveLog()
     speed = getattr(robot, "speed", SPEED_MPS)
     obs = robot.get_observation()
-    stretch_m, last_frame_odometry = 0.0, None
+    stretch_m, last_frame_odometry, first_scene = 0.0, None, obs.scene_seed
     reset = getattr(policy, "reset", None)
     if reset:
         reset()
-    while log.metres < metres and (max_stretches is None or len(log.stretches) < max_stretches):
+    while log.metres < metres and (max_episodes is None or log.episodes < max_episodes):
         if not obs.engaged:  # the person is driving: record nothing, send nothing
             obs = robot.get_observation()
             last_frame_odometry = None
@@ -83,13 +94,16 @@ def drive(robot: Robot, policy, metres: float, recorder: Recorder | None = None,
             log.frames += 1
         if viewer is not None:
             viewer.log_step(obs, turn, nxt, policy)
-        if nxt.disengaged or nxt.new_stretch:
-            log.stretches.append(Stretch(stretch_m, nxt.disengaged, nxt.reason, obs.scene_seed))
-            stretch_m = 0.0
-            if recorder is not None and not nxt.disengaged:
-                recorder.end_episode()  # the scene ended: the stretch ends without a disengagement
+        ended = nxt.disengaged or nxt.new_stretch  # engagement ended, and with it the stretch
+        if ended:
+            log.stretches.append(Stretch(stretch_m, nxt.disengaged, nxt.reason, first_scene, obs.scene_seed))
+            stretch_m, first_scene = 0.0, nxt.scene_seed
+        if ended or nxt.scene_seed != obs.scene_seed:  # the episode ends with either (docstring)
+            log.episodes += 1
+            if recorder is not None and not nxt.disengaged:  # recorder.add ended a disengaged one
+                recorder.end_episode()
             if reset:
-                reset()
+                reset()  # a warm start planned before means nothing in a new stretch or a new scene
         if progress is not None:
             n = log.disengagements
             room = progress.total - progress.n if progress.total else float("inf")
@@ -99,12 +113,12 @@ def drive(robot: Robot, policy, metres: float, recorder: Recorder | None = None,
                                  fps=f"{log.frames / elapsed:.0f}", refresh=False)
         obs = nxt
     if stretch_m > 0:
-        log.stretches.append(Stretch(stretch_m, False, REASON_NONE, obs.scene_seed))
+        log.stretches.append(Stretch(stretch_m, False, REASON_NONE, first_scene, obs.scene_seed))
     return log
 
 
 def run(robot: Robot, policy, metres: float, recorder: Recorder | None, desc: str, viewer=None,
-        max_stretches: int | None = None) -> tuple[DriveLog | None, int]:
+        max_episodes: int | None = None) -> tuple[DriveLog | None, int]:
     """drive() with a progress bar, and the promise of collect.py and plan.py: Ctrl-C (or SIGTERM,
     SIGHUP), a lost link, a failed write or an error stops the robot and still keeps every episode
     committed, with one line saying what was kept. Returns (log, exit status)."""
@@ -118,7 +132,7 @@ def run(robot: Robot, policy, metres: float, recorder: Recorder | None, desc: st
     previous = {sig: signal.signal(sig, signal.default_int_handler) for sig in (signal.SIGTERM, hangup) if sig}
     try:
         robot.connect()
-        log = drive(robot, policy, metres, recorder, progress=bar, viewer=viewer, max_stretches=max_stretches)
+        log = drive(robot, policy, metres, recorder, progress=bar, viewer=viewer, max_episodes=max_episodes)
     except KeyboardInterrupt:
         print("\ninterrupted: stopping and saving every finished episode", file=sys.stderr)
         status = 130

@@ -47,7 +47,8 @@ def distance_stats(metres: list[float], disengaged: list[bool], reasons: list[in
 
 
 def survival_curve(metres) -> tuple[np.ndarray, np.ndarray]:
-    """Fig. 7: for each distance x, the fraction of trajectories that travelled at least x."""
+    """Fig. 7: for each distance x, the fraction of trajectories longer than x, as (x, fraction)
+    steps: drawn with where="post", the fraction holds from each x up to the next one."""
     m = np.sort(np.asarray(metres, float))
     x = np.concatenate([[0.0], m])
     frac = 1.0 - np.arange(len(m) + 1) / max(len(m), 1)

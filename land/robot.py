@@ -52,8 +52,10 @@ class SimRobot:
         return self._obs
 
     def send_action(self, heading_change: float) -> None:
-        image, _, _, truncated, info = self.env.step([heading_change])
-        self._obs = self._observation(image, info, info["disengaged"], info["disengaged"] or truncated)
+        # At the end of a scene (truncated) the env chains on into the next one: the robot stays
+        # engaged, so that is no new stretch; drive() sees the new scene_seed and ends the episode.
+        image, _, _, _, info = self.env.step([heading_change])
+        self._obs = self._observation(image, info, info["disengaged"], info["disengaged"])
 
     def _observation(self, image, info, disengaged: bool, new_stretch: bool) -> Observation:
         return Observation(

@@ -10,6 +10,8 @@ import plan
 from land.metrics import auroc, distance_stats, survival_curve
 from land.spec import REASON_COLLISION, REASON_NONE, REASON_STREET
 
+from .conftest import ROOT
+
 
 def test_distance_statistics_on_constructed_trajectories():
     metres = [10.0, 30.0, 60.0, 100.0, 5.0]
@@ -24,6 +26,62 @@ def test_distance_statistics_on_constructed_trajectories():
     x, frac = survival_curve(metres)
     assert x.tolist() == [0, 5, 10, 30, 60, 100] and frac.tolist() == pytest.approx([1, 0.8, 0.6, 0.4, 0.2, 0])
     assert distance_stats([40.0], [False], [REASON_NONE])["average_m"] is None  # no disengagement at all
+
+
+def test_a_drive_without_disengagement_is_one_trajectory_longer_than_a_scene(tmp_path):
+    out = tmp_path / "eval"
+    assert evaluate.main(["--sim", "--policy", "scripted", "straight", "--km", "0.15", "--scene-length", "50",
+                          "--out", str(out)]) == 0
+    scripted, straight = json.loads((out / "results.json").read_text())
+    [t] = scripted["trajectories_list"]  # through two scene changes, cut only by the km budget
+    assert t["metres"] == pytest.approx(150.0) and not t["disengaged"]  # 150 m: three 50 m scenes
+    assert t["last_scene"] - t["scene"] == 2 and scripted["longest_m"] == pytest.approx(150.0)
+    assert straight["distance_m"] == pytest.approx(150.0)  # the budget still ends the drive where it did
+    assert sum(not t["disengaged"] for t in straight["trajectories_list"]) <= 1  # only the drive's end cuts one
+
+
+def test_the_calibration_table_is_reproduced(tmp_path):
+    """README's calibration (results/calibration, written before trajectories carried on across scene
+    changes): the same disengagements, reasons and averages; its trajectories joined at scene changes."""
+    recorded = json.loads((ROOT / "results" / "calibration" / "results.json").read_text())
+    out = tmp_path / "calibration"
+    assert evaluate.main(["--sim", "--policy", "straight", "random", "scripted", "--km", "2.3", "--out", str(out)]) == 0
+    for old, new in zip(recorded, json.loads((out / "results.json").read_text()), strict=True):
+        for key in ("policy", "distance_m", "disengagements", "average_m", "reasons"):
+            assert new[key] == old[key], (old["policy"], key)
+        joined = []  # a stretch cut without a disengagement was cut by a scene change, but for the last
+        for t in old["trajectories_list"]:
+            if joined and not joined[-1][1]:
+                joined[-1] = (joined[-1][0] + t["metres"], t["disengaged"], t["reason"])
+            else:
+                joined.append((t["metres"], t["disengaged"], t["reason"]))
+        assert [(t["metres"], t["disengaged"], t["reason"]) for t in new["trajectories_list"]] == joined
+
+
+def test_fig7_reads_from_zero_names_its_axes_and_its_legend_statistic(tmp_path):
+    import reproduce
+
+    def run(*trajectories):
+        return evaluate.summarise("x", [{"metres": m, "disengaged": d, "reason": REASON_STREET if d else REASON_NONE}
+                                        for m, d in trajectories])
+
+    one = evaluate.summarise("straight", run((10.0, True), (30.0, True), (80.0, False))["trajectories_list"])
+    fig = evaluate.plot_fig7([one], tmp_path / "one.png", "one run")
+    [ax] = fig.axes
+    assert ax.get_xscale() == "linear" and ax.get_xlim()[0] == 0 and ax.get_xlim()[1] >= 80
+    assert ax.get_ylabel() == "fraction of trajectories longer than x" and ax.get_ylim() == (0, 1.02)
+    assert "50 m" in [t.get_text() for t in ax.texts]
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["straight: 60.0 m per disengagement"]
+    assert (tmp_path / "one.png").stat().st_size > 10_000
+
+    seeds = [run((100.0, True)), run((25.0, True), (25.0, True))]  # 100 and 25 m: mean 62.5, pooled 150 / 3
+    results = {"table1": {m: seeds for m in ("land", "bc", "kendall")},
+               "straight": run((12.0, True), (1.0, False))}
+    fig = reproduce.fig7(results, reproduce.TINY, tmp_path / "fig7.png")
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert legend[0] == "LaND (ours): 62.5 m per disengagement, mean of 2 seeds (50.0 m pooled)"
+    assert legend[3] == "Straight ahead: 13.0 m per disengagement (one run: nothing to train)"
+    assert "pooled over seeds" in fig.axes[0].get_title()
 
 
 def test_auroc_matches_its_definition():

@@ -1,6 +1,7 @@
 """The Jackal driver against the emulated robot over a real pseudo-terminal (tools/jackal_emulator.py).
 
-Real serial, real protocol, the robot side's own watchdog; camera frames from an image file.
+Real serial, real protocol, the robot side's own watchdog; camera frames from an image file. At the
+end, the simulator behind the same interface: its scene changes within one stretch.
 """
 
 import os
@@ -387,3 +388,35 @@ def test_collect_says_what_is_wrong_with_the_port_in_one_line_without_a_tracebac
     assert result.returncode != 0 and "Traceback" not in result.stderr
     errors = [line for line in result.stderr.splitlines() if "error" in line]
     assert len(errors) == 1 and "cannot open /dev/no-such-port: no such port" in errors[0]
+
+
+# the simulator behind the same interface ------------------------------------------------------------
+
+def test_a_stretch_carries_on_across_sim_scenes_while_each_scene_is_its_own_episode(tmp_path):
+    from land.robot import SimRobot
+    from sim2d import ScriptedPolicy
+
+    robot = SimRobot(seed=7, scene_length=50)  # about 52 m a scene: 130 m cross two scene changes
+    robot.connect()
+    recorder = Recorder(tmp_path / "sim")
+    log = drive(robot, ScriptedPolicy(robot.env), metres=130.0, recorder=recorder)
+    recorder.close()
+    [stretch] = log.stretches  # the map-reading policy is never disengaged: one trajectory
+    assert stretch.metres == pytest.approx(130.0) and not stretch.disengaged
+    assert (stretch.scene_seed, stretch.last_scene_seed) == (7, 9)
+    frames = load([tmp_path / "sim"], images=False)
+    assert len(frames) == 260 and log.episodes == 2  # two ended at a scene change, the last at the drive's end
+    episodes = np.unique(frames.episode)
+    assert [np.unique(frames.scene_seed[frames.episode == e]).tolist() for e in episodes] == [[7], [8], [9]]
+    assert len(np.unique(frames.stretch)) == 3  # not linked: no training window reaches across a scene change
+    assert not frames.disengaged.any()
+
+
+def test_collect_episodes_still_counts_the_episodes_a_scene_change_ends(tmp_path):
+    import collect
+
+    out = tmp_path / "two"
+    assert collect.main(["--sim", "--policy", "scripted", "--episodes", "2", "--scene-length", "50",
+                         "--seed", "7", "--out", str(out)]) == 0
+    frames = load([out], images=False)
+    assert len(np.unique(frames.episode)) == 2 and frames.scene_seed.tolist() == sorted(frames.scene_seed)
