@@ -1,5 +1,6 @@
 """The policies every stage can drive with: the reference points (straight, random, scripted) and the
-learned ones (land; bc and kendall come with the baselines). make_policy() is the one registry."""
+learned ones (land; bc and kendall come with the baselines; lerobot, a LeRobot PreTrainedPolicy, in
+land/lerobot_policy.py). make_policy() is the one registry."""
 
 from dataclasses import replace
 
@@ -40,10 +41,30 @@ class Noisy:
         return float(np.clip(self.scripted(obs) + self.noise, -TURN_LIMIT, TURN_LIMIT))
 
 
+HUB = "hub:"  # a checkpoint named hub:USER/NAME is the model.safetensors that tools/hub.py pushed there
+
+
+def fetch(checkpoint: str) -> str:
+    """The local path of a checkpoint: itself, or for hub:REPO_ID the Hub's copy (downloaded, or cached)."""
+    if not checkpoint.startswith(HUB):
+        return checkpoint
+    from huggingface_hub import hf_hub_download
+
+    from .model import CheckpointError
+
+    repo_id = checkpoint[len(HUB):]
+    try:
+        return hf_hub_download(repo_id, "model.safetensors")
+    except Exception as e:  # offline and not cached, no such repo, no permission: one line
+        msg = str(e).strip().splitlines()[0] if str(e).strip() else ""
+        raise CheckpointError(f"cannot download {checkpoint} ({type(e).__name__}: {msg})") from None
+
+
 def make_policy(name: str, robot=None, checkpoint: str | None = None, seed: int = 0, planner=None):
     """A policy by name. `scripted` reads the simulator's map, so it needs a SimRobot; `land` plans
     with the given PlannerConfig (default: the paper's settings). `seed` seeds every policy's
-    randomness, the planner's sampling noise included (it replaces the config's seed)."""
+    randomness, the planner's sampling noise included (it replaces the config's seed). A checkpoint
+    may be hub:REPO_ID (fetch())."""
     if name == "straight":
         return Straight()
     if name == "random":
@@ -61,12 +82,19 @@ def make_policy(name: str, robot=None, checkpoint: str | None = None, seed: int 
 
         if checkpoint is None:
             raise ValueError("--policy land needs --checkpoint (a model trained by train.py)")
-        model, _ = load(checkpoint, "land")
+        model, _ = load(fetch(checkpoint), "land")
         return Planner(model, replace(planner or PlannerConfig(), seed=seed))
     if name in ("bc", "kendall"):
         from . import baselines
 
         if checkpoint is None:
             raise ValueError(f"--policy {name} needs --checkpoint (trained by train.py --method {name})")
-        return baselines.POLICIES[name](baselines.load(checkpoint, name)[0])
+        return baselines.POLICIES[name](baselines.load(fetch(checkpoint), name)[0])
+    if name == "lerobot":
+        from .lerobot_policy import LeRobotPolicy
+
+        if checkpoint is None:
+            raise ValueError("--policy lerobot needs a saved LeRobot policy (a directory or a Hub id): "
+                             "lerobot=DIR in evaluate.py, --checkpoint DIR in collect.py")
+        return LeRobotPolicy(checkpoint.removeprefix(HUB))  # LeRobot loads Hub ids itself
     raise ValueError(f"unknown policy '{name}'")

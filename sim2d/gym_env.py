@@ -7,10 +7,11 @@
 A thin wrapper: the world, the robot and the simulated safety monitor are SidewalkEnv's, unchanged
 (the same seed drives the same steps). Only the observation changes, into the dict that lerobot's
 preprocess_observation reads: "pixels", the (96, 192, 3) uint8 camera image (-> observation.image,
-the dataset's image feature), and with obs_type="pixels_agent_pos" also "agent_pos", the pose
-(x, y, yaw) that the dataset records as observation.state. The reward is -1 on a disengagement
-(SidewalkEnv's), info gains "is_success" (reached the scene's end with no disengagement, as
-lerobot-eval counts it).
+the dataset's image feature and LaND's whole observation), and with obs_type="pixels_agent_pos"
+also "agent_pos", the map pose (x, y, yaw) (-> observation.state; the datasets keep it outside
+observation.*, as `pose`, so that no policy trained on them learns where on the map it is). The
+reward is -1 on a disengagement (SidewalkEnv's); info gains "is_success" (the scene's end reached
+with no disengagement, as lerobot-eval counts it).
 
 SidewalkEnv never terminates: the monitor puts the robot back and it drives on. With
 terminate_on_disengagement=True an episode is instead one stretch of engaged autonomy, as a

@@ -1,0 +1,126 @@
+"""A LeRobot policy trained on our data drives the sim (land/lerobot_policy.py): a tiny ACT trained for a
+few steps with lerobot's own classes on a dataset that collect.py made, then evaluate.py and collect.py."""
+
+import json
+
+import pytest
+import torch
+
+import collect
+import evaluate
+from land.dataset import load
+from land.lerobot_policy import LeRobotPolicy
+from land.model import CheckpointError
+from land.robot import SimRobot
+
+CHUNK = 4  # ACT plans 4 steps (2 m) at a time
+
+
+@pytest.fixture(scope="module")
+def tiny_act(tmp_path_factory):
+    """An ACT with small dims (ResNet-18 without ImageNet weights: offline), 3 steps on 0.05 km of data."""
+    from lerobot.configs.types import FeatureType
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.datasets.utils import dataset_to_policy_features
+    from lerobot.policies.act.configuration_act import ACTConfig
+    from lerobot.policies.act.modeling_act import ACTPolicy
+    from lerobot.policies.factory import make_pre_post_processors
+
+    tmp = tmp_path_factory.mktemp("act")
+    data = tmp / "random"
+    assert collect.main(["--sim", "--policy", "random", "--km", "0.05", "--out", str(data)]) == 0
+    ds = LeRobotDataset("local/random", root=data, delta_timestamps={"action": [i / 2 for i in range(CHUNK)]})
+    features = dataset_to_policy_features(ds.meta.features)
+    config = ACTConfig(
+        input_features={k: f for k, f in features.items() if k in ("observation.image", "observation.state")},
+        output_features={k: f for k, f in features.items() if f.type is FeatureType.ACTION},
+        chunk_size=CHUNK, n_action_steps=CHUNK, dim_model=32, n_heads=2, dim_feedforward=64, n_encoder_layers=1,
+        n_decoder_layers=1, use_vae=False, pretrained_backbone_weights=None, device="cpu")
+    torch.manual_seed(0)
+    policy = ACTPolicy(config)
+    preprocessor, postprocessor = make_pre_post_processors(config, dataset_stats=ds.meta.stats)
+    optimizer = torch.optim.AdamW(policy.parameters(), lr=1e-4)
+    loader = torch.utils.data.DataLoader(ds, batch_size=4, shuffle=True)
+    losses = []
+    for _, batch in zip(range(3), loader):
+        loss, _ = policy.forward(preprocessor(batch))
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    assert all(map(torch.isfinite, torch.tensor(losses)))
+    out = tmp / "act" / "pretrained_model"
+    for part in (policy, preprocessor, postprocessor):
+        part.save_pretrained(out)
+    return out
+
+
+def test_evaluate_drives_the_test_sidewalks_with_a_lerobot_policy(tiny_act, tmp_path):
+    out = tmp_path / "eval"
+    assert evaluate.main(["--sim", "--policy", "straight", f"lerobot={tiny_act}", "--km", "0.05",
+                          "--out", str(out)]) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert [r["policy"].split()[0] for r in results] == ["straight", "lerobot"]
+    assert abs(sum(t["metres"] for t in results[1]["trajectories_list"]) - 50.0) < 1.0
+
+
+def test_collect_records_a_lerobot_policys_drive(tiny_act, tmp_path):
+    out = tmp_path / "act_data"
+    assert collect.main(["--sim", "--policy", "lerobot", "--checkpoint", str(tiny_act), "--km", "0.02",
+                         "--out", str(out), "--seed", "4"]) == 0
+    frames = load([out])
+    assert len(frames) >= 40 and (abs(frames.turn) <= 0.5).all()
+    assert len(set(frames.turn.round(4))) > 1  # it steers from what it sees, not a constant
+
+
+def test_the_adapter_gives_the_policy_what_lerobot_eval_would(tiny_act):
+    """The same first observation through land/Sidewalk-v0 and lerobot-eval's own steps: the same action."""
+    import gymnasium as gym
+    from lerobot.envs.utils import preprocess_observation
+    from lerobot.policies.act.modeling_act import ACTPolicy
+    from lerobot.policies.factory import make_pre_post_processors
+
+    import sim2d  # noqa: F401
+
+    policy = ACTPolicy.from_pretrained(tiny_act)
+    preprocessor, postprocessor = make_pre_post_processors(policy.config, pretrained_path=str(tiny_act))
+    obs, _ = gym.make("land/Sidewalk-v0", obs_type="pixels_agent_pos").reset(seed=100000)
+    with torch.inference_mode():
+        expected = postprocessor(policy.select_action(preprocessor(preprocess_observation(obs) | {"task": [""]})))
+    robot = SimRobot(seed=100000)
+    robot.connect()
+    turn = LeRobotPolicy(str(tiny_act), device="cpu")(robot.get_observation())
+    assert turn == pytest.approx(max(-0.5, min(0.5, expected[0, 0].item())), abs=1e-6)
+
+
+def test_a_lerobot_train_output_dir_means_its_last_checkpoint(tiny_act, tmp_path):
+    last = tmp_path / "train_out" / "checkpoints" / "last"
+    last.mkdir(parents=True)
+    last.joinpath("pretrained_model").symlink_to(tiny_act, target_is_directory=True)
+    assert LeRobotPolicy(str(tmp_path / "train_out"), device="cpu").image_key == "observation.image"
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("lerobot", "--policy lerobot needs a saved LeRobot policy"),
+    ("lerobot=someone/no-such-policy", "cannot load the LeRobot policy someone/no-such-policy"),
+    ("lerobot={empty}", "holds no LeRobot policy"),
+])
+def test_a_lerobot_policy_that_cannot_load_is_one_line_and_exit_2(spec, message, tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    spec = spec.format(empty=tmp_path / "empty")
+    assert evaluate.main(["--sim", "--policy", spec, "--km", "0.01", "--out", str(tmp_path / "e")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "e").exists()  # nothing driven, nothing written
+
+
+def test_a_policy_for_another_robot_is_refused_in_one_line(tiny_act, tmp_path):
+    import shutil
+
+    other = tmp_path / "other"
+    shutil.copytree(tiny_act, other)
+    config = json.loads((other / "config.json").read_text())
+    config["input_features"]["observation.images.wrist"] = config["input_features"]["observation.image"]
+    (other / "config.json").write_text(json.dumps(config))
+    with pytest.raises(CheckpointError, match="reads .*observation.images.wrist.*: this robot gives one camera"):
+        LeRobotPolicy(str(other), device="cpu")
