@@ -33,8 +33,9 @@ def parse_args(argv=None):
     where.add_argument("--robot", metavar="PORT", help="drive the Jackal through the serial shim on PORT")
     p.add_argument("--policy", default="scripted",
                    help="straight | random | scripted (sim only, reads the map) | noisy (scripted plus "
-                        "correlated noise, sim only) | land | bc | kendall")
-    p.add_argument("--checkpoint", help="model checkpoint for the learned policies (land, bc, kendall)")
+                        "correlated noise, sim only) | land | bc | kendall | lerobot (a LeRobot policy)")
+    p.add_argument("--checkpoint", help="model checkpoint for the learned policies (land, bc, kendall; hub:REPO_ID "
+                                        "downloads one), or a LeRobot policy's directory or Hub id (lerobot)")
     amount = p.add_mutually_exclusive_group()
     amount.add_argument("--km", type=float, help="kilometres of engaged driving to record (paper: 17.4)")
     amount.add_argument("--episodes", type=int, help="number of episodes (engaged stretches) to record")

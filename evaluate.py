@@ -33,7 +33,8 @@ def parse_args(argv=None):
     source.add_argument("--sim", action="store_true", help="drive the policies in the simulator")
     source.add_argument("--dataset", nargs="+", metavar="DIR", help="statistics of recorded datasets instead")
     p.add_argument("--policy", nargs="+", default=["straight", "random", "scripted"],
-                   help="policies, NAME or NAME=CHECKPOINT (land, bc, kendall need one)")
+                   help="policies, NAME or NAME=CHECKPOINT (land, bc, kendall need one; lerobot=DIR or a Hub id is a "
+                        "LeRobot policy; a checkpoint may be hub:REPO_ID)")
     p.add_argument("--km", type=float, default=2.3, help="engaged kilometres per policy (Table I: 2.3)")
     p.add_argument("--seed", type=int, default=TEST_SEED_BASE, help="first test scene")
     add_sim_arguments(p)
