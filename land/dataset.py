@@ -1,13 +1,17 @@
 """The one dataset format of the project: LeRobot v3.0 (lerobot 0.4.4), written through its API.
 
-Every (image, heading change, disengaged) episode, from the simulator or the Jackal, uses FEATURES.
-One episode is one stretch of engaged autonomy; frames are STEP_M apart. An episode ends with the
-frame on which the monitor disengaged (disengaged = 1), or when the scene or the collection ended,
-or when the recorder committed a long stretch early (the next episode then has continued = 1).
+Every episode, from the simulator or the Jackal, uses FEATURES (schema SCHEMA_VERSION, explained
+feature by feature in FEATURE_DOCS, the dataset card and docs/dataset.md). One episode is one
+stretch of engaged autonomy (in the sim, within one scene), frames STEP_M apart. It ends with the
+frame on which the monitor disengaged (next.done), or where engagement, the scene or the
+collection ended.
 
-Writing is land/recorder.py (crash-safe, one writer at a time). Reading is load(): it changes
-nothing on disk, reads the last commit whole even while a recording goes on, and refuses a damaged
-dataset (a missing, empty or truncated parquet file) with one line naming the file.
+Writing is land/recorder.py (crash-safe, one writer at a time). It commits the stretch in
+progress, before it ends, into `unfinished/` inside the dataset (UNFINISHED, raw arrays outside
+LeRobot's files) and writes it as one LeRobot episode when it ends. Reading is load(): it changes
+nothing on disk, reads the last commit whole even while a recording goes on (the unfinished
+stretch last, as a stretch cut short), and refuses a damaged dataset (a missing, empty or truncated
+file) or one of an older schema (naming tools/upgrade_dataset.py) with one line.
 """
 
 import contextlib
@@ -20,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .spec import IMAGE_HEIGHT, IMAGE_WIDTH, REASON_NONE, SPEED_MPS
+from .spec import IMAGE_HEIGHT, IMAGE_WIDTH, REASON_NAMES, REASON_NONE, SPEED_MPS
 
 os.environ.setdefault("HF_HUB_DISABLE_PROGRESS_BARS", "1")
 
@@ -31,25 +35,74 @@ def quiet_datasets() -> None:
 
     datasets.disable_progress_bars()
 
+
 TASK = "Drive along the sidewalk without being disengaged."
+# 1 (until 2026-12-16): pose as observation.state, `disengaged`, and long stretches cut into episodes
+# linked by `continued`. 2: one episode a stretch, LeRobot's next.reward / next.done / intervention
+# names, the pose outside observation.*. info.json holds it as SCHEMA_KEY.
+SCHEMA_VERSION = 2
+SCHEMA_KEY = "land_schema_version"
+UPGRADE = "python tools/upgrade_dataset.py"
+UNFINISHED = "unfinished"  # DIR/unfinished/NNNNNN.npz: the stretch in progress at the last commit
+
 FEATURES = {
+    # LaND's observation o_t is the image alone (paper III-A). There is no observation.state: our
+    # pose is where on the map the robot is (the sim's ground truth, or odometry that drifts), which
+    # a policy must not learn from, and what else the robot knows is its own past commands.
     "observation.image": {"dtype": "image", "shape": (IMAGE_HEIGHT, IMAGE_WIDTH, 3),
                           "names": ["height", "width", "channels"]},
-    # Sim pose, or the robot's odometry pose. Three numbers: lerobot-dataset-viz 0.4.4 cannot show a
-    # one-dimensional action or state (lerobot issue #3415), so neither is one-dimensional here.
-    "observation.state": {"dtype": "float32", "shape": (3,), "names": ["x", "y", "yaw"]},
+    # Two columns, the command the Jackal executes: the heading change, and the forward speed (1 m/s in
+    # the sim, --speed on the robot, 0.5 m / dt per step in the authors' data). The env's action is the
+    # first alone. A one-column action cannot be shown by lerobot-dataset-viz 0.4.4 (lerobot issue
+    # #3415: "iteration over a 0-d tensor"); lerobot 0.6.0 fixed it, and every lerobot since 0.5.0
+    # needs Python >= 3.12 (this project: 3.11, with torch and the rest pinned to it).
     "action": {"dtype": "float32", "shape": (2,), "names": ["heading_change", "speed"]},
-    "disengaged": {"dtype": "int64", "shape": (1,), "names": None},
-    "reason": {"dtype": "int64", "shape": (1,), "names": None},  # land.spec.REASON_*
-    "continued": {"dtype": "int64", "shape": (1,), "names": None},  # episode continues the previous stretch
-    "scene_seed": {"dtype": "int64", "shape": (1,), "names": None},  # sim scene, -1 on the robot
+    # LeRobot's RL names (lerobot.utils.constants REWARD, DONE; the HIL-SERL replay buffer and
+    # lerobot-dataset-viz read them): the paper's label d_t is next.done.
+    "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
+    "next.done": {"dtype": "bool", "shape": (1,), "names": None},
+    # The person took over at the end of this frame: lerobot-rollout's DAgger flag and HIL-SERL's
+    # (lerobot.rl.buffer reads complementary_info.*). True on the disengagement frame only: nothing is
+    # recorded while the person drives, so no frame's action is a human's.
+    "intervention": {"dtype": "bool", "shape": (1,), "names": None},
+    "complementary_info.is_intervention": {"dtype": "bool", "shape": (1,), "names": ["is_intervention"]},
+    # An index into names (land.spec.REASON_*).
+    "reason": {"dtype": "int64", "shape": (1,), "names": list(REASON_NAMES)},
+    "scene_seed": {"dtype": "int64", "shape": (1,), "names": None},
+    # Not observation.*: LeRobot feeds every observation.* feature to a policy (dataset_to_policy_features).
+    "pose": {"dtype": "float32", "shape": (3,), "names": ["x", "y", "yaw"]},
 }
-CARD = dict(
-    dataset_description=(
+FEATURE_DOCS = {
+    "observation.image": "the 96x192 RGB camera image (PNG in the parquet files), the only observation",
+    "action": "heading change over the next 0.5 m (rad, left positive), and the forward speed (m/s)",
+    "next.reward": "-1 on the frame whose action ended in a disengagement, 0 otherwise",
+    "next.done": "true on that frame (the paper's label d_t); an episode that ends without one was cut "
+                 "short (engagement, the sim scene or the collection ended)",
+    "intervention": "true where the person took over: the disengagement frame (lerobot-rollout's DAgger flag)",
+    "complementary_info.is_intervention": "the same flag under HIL-SERL's name",
+    "reason": "why the monitor disengaged, an index into the feature's names: "
+              + ", ".join(f"{k} {n}" for k, n in enumerate(REASON_NAMES)),
+    "scene_seed": "the sim scene the frame is in, -1 on the robot",
+    "pose": "x, y (m), yaw (rad): the sim's map pose or the robot's odometry; for diagnostics, not an observation",
+}
+
+
+def card_description() -> str:
+    """The dataset card's description: what the data is, and every feature (LeRobot adds info.json)."""
+    rows = "\n".join(f"| `{name}` | {f['dtype']} {tuple(f['shape'])} | {FEATURE_DOCS[name]} |"
+                      for name, f in FEATURES.items())
+    return (
         "Disengagement data in the format of LaND: Learning to Navigate from Disengagements (Kahn, Abbeel, "
-        "Levine, 2020). Each episode is one stretch of engaged autonomy; frames are 0.5 m apart and hold the "
-        "96x192 camera image, the commanded heading change, and whether the safety monitor disengaged."
-    ),
+        "Levine, 2020). Each episode is one stretch of engaged autonomy, frames 0.5 m apart (2 fps at 1 m/s): "
+        "the camera image, the commanded heading change, and whether the safety monitor disengaged. "
+        "A policy that learns from it predicts next.done from the image and the actions to come.\n\n"
+        f"Schema version {SCHEMA_VERSION} of the LaND reproduction (`{SCHEMA_KEY}` in meta/info.json).\n\n"
+        "| feature | dtype (shape) | what |\n|---|---|---|\n" + rows + "\n"
+    )
+
+
+CARD = dict(
+    dataset_description=card_description(),
     paper="https://arxiv.org/abs/2010.04689",
     url="https://sites.google.com/view/sidewalk-learning",
     citation_bibtex=(
@@ -59,6 +112,14 @@ CARD = dict(
     ),
     license="apache-2.0",
 )
+TAGS = ["LaND", "disengagement", "navigation"]
+
+
+def card_text(info: dict) -> str:
+    """The card LeRobot's push_to_hub writes (README.md), also kept beside the data by the recorder."""
+    from lerobot.datasets.utils import create_lerobot_dataset_card
+
+    return str(create_lerobot_dataset_card(tags=TAGS, dataset_info=info, **CARD))
 
 
 class DatasetError(Exception):
@@ -69,10 +130,24 @@ def repo_id_for(root: Path) -> str:
     return f"local/{Path(root).name}"
 
 
-def check_schema(info_features: dict, root: Path) -> None:
-    """Refuse a dataset whose features differ from ours."""
+def schema_version(info: dict) -> int | None:
+    """The LaND schema of a dataset: info.json's SCHEMA_KEY, 1 for the features of schema 1 (which
+    recorded no version), None where neither says."""
+    if SCHEMA_KEY in info:
+        return info[SCHEMA_KEY]
+    return 1 if {"disengaged", "continued"} <= set(info.get("features", {})) else None
+
+
+def check_schema(info: dict, root: Path) -> None:
+    """Refuse a dataset of an older schema (naming the command that converts it) or another one."""
+    version = schema_version(info)
+    if version is not None and version < SCHEMA_VERSION:
+        raise DatasetError(f"{root} is in LaND dataset schema {version}, this code reads schema {SCHEMA_VERSION} "
+                           f"(docs/dataset.md): convert it with `{UPGRADE} {root} NEW_DIR`")
+    if version is not None and version > SCHEMA_VERSION:
+        raise DatasetError(f"{root} is in LaND dataset schema {version}, newer than this code's {SCHEMA_VERSION}")
     for name, want in FEATURES.items():
-        have = info_features.get(name)
+        have = info["features"].get(name)
         if have is None:
             raise DatasetError(f"{root} is not a LaND dataset: it has no feature '{name}'")
         if have["dtype"] != want["dtype"] or tuple(have["shape"]) != tuple(want["shape"]):
@@ -110,6 +185,10 @@ def check_files(root: Path) -> None:
         except Exception as e:  # zero bytes, a truncated footer, not parquet at all
             raise DatasetError(f"{root} is damaged: {rel} is not a readable parquet file ({e})") from None
 
+    for path in unfinished_segments(root):
+        segment_length(path, root)
+    if info["total_episodes"] == 0:  # a recording killed in its first stretch: info.json and unfinished/
+        return
     listed = lambda sub: sorted(p.relative_to(root).as_posix() for p in (root / sub).glob("*/*.parquet"))  # noqa: E731
     rows("meta/tasks.parquet")
     episodes = listed("meta/episodes")
@@ -153,7 +232,9 @@ def scene_seeds(root: Path) -> np.ndarray:
     with reading(root):
         check_files(root)
         files = sorted((root / "data").glob("*/*.parquet"))
-        return np.concatenate([pq.read_table(f, columns=["scene_seed"]).column(0).to_numpy() for f in files])
+        seeds = [pq.read_table(f, columns=["scene_seed"]).column(0).to_numpy() for f in files]
+        seeds += [np.load(p)["scene_seed"] for p in unfinished_segments(root)]
+        return np.concatenate(seeds) if seeds else np.zeros(0, np.int64)
 
 
 @dataclass
@@ -167,14 +248,61 @@ class Frame:
     speed: float = SPEED_MPS
 
 
+# --- the stretch in progress (written by land/recorder.py, read by load()) ------------------------
+SEGMENT_KEYS = ("image", "heading_change", "speed", "pose", "scene_seed")
+
+
+def unfinished_segments(root: Path) -> list[Path]:
+    """The files of the stretch in progress at the last commit, in order (none once it has ended)."""
+    return sorted((Path(root) / UNFINISHED).glob("*.npz"))
+
+
+def write_segment(root: Path, frames: Sequence[Frame]) -> None:
+    """Append frames of the stretch in progress: raw arrays (no PNG to encode: a commit stays cheap).
+    None of them is disengaged: a disengagement ends the stretch."""
+    folder = Path(root) / UNFINISHED
+    folder.mkdir(exist_ok=True)
+    with open(folder / f"{len(unfinished_segments(root)):06d}.npz", "wb") as f:
+        np.savez(f, image=np.stack([fr.image for fr in frames]),
+                 heading_change=np.array([fr.heading_change for fr in frames], np.float32),
+                 speed=np.array([fr.speed for fr in frames], np.float32),
+                 pose=np.array([fr.pose for fr in frames], np.float32),
+                 scene_seed=np.array([fr.scene_seed for fr in frames], np.int64))
+
+
+def segment_length(path: Path, root: Path) -> int:
+    try:
+        with np.load(path) as z:
+            if set(z.files) != set(SEGMENT_KEYS):
+                raise ValueError(f"keys {sorted(z.files)}")
+            return len(z["heading_change"])
+    except Exception as e:
+        rel = path.relative_to(root).as_posix()
+        raise DatasetError(f"{root} is damaged: {rel} is not a readable segment ({type(e).__name__}: {e})") from None
+
+
+def read_segment(path: Path, images: bool = True) -> dict:
+    with np.load(path) as z:
+        return {k: z[k] for k in SEGMENT_KEYS if images or k != "image"}
+
+
+def segment_frames(path: Path) -> list[Frame]:
+    s = read_segment(path)
+    return [Frame(s["image"][k], float(s["heading_change"][k]), False, REASON_NONE, s["pose"][k],
+                  int(s["scene_seed"][k]), float(s["speed"][k])) for k in range(len(s["heading_change"]))]
+
+
 def push_to_hub(root, repo_id: str, private: bool = False) -> None:
-    """Upload a finished dataset with a card that names the paper. Raises DatasetError with the cause."""
+    """Upload a finished dataset with its card (card_text). Raises DatasetError with the cause."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    if unfinished_segments(root):  # LeRobot would not see those frames: write them as an episode first
+        raise DatasetError(f"{root} ends in a stretch that a stopped recording left unfinished: write it as its "
+                           f"last episode with `{UPGRADE} --finish {root}`, then push")
     try:
         ds = LeRobotDataset(repo_id_for(root), root=root)
         ds.repo_id = repo_id
-        ds.push_to_hub(tags=["LaND", "disengagement", "navigation"], private=private, **CARD)
+        ds.push_to_hub(tags=TAGS, private=private, **CARD)
     except Exception as e:  # no token, no network, no permission: one line, the data stays local
         msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise DatasetError(f"push to {repo_id} failed ({type(e).__name__}: {msg}); the dataset is complete at {root}")
@@ -183,76 +311,85 @@ def push_to_hub(root, repo_id: str, private: bool = False) -> None:
 # --- loading ----------------------------------------------------------------------------------
 @dataclass
 class Frames:
-    """Frames of one or more datasets, in memory, episodes stitched into stretches."""
+    """Frames of one or more datasets, in memory."""
 
     image: np.ndarray  # (N, 96, 192, 3) uint8
     turn: np.ndarray  # (N,) float32 heading change
-    disengaged: np.ndarray  # (N,) bool
+    disengaged: np.ndarray  # (N,) bool, next.done
     reason: np.ndarray  # (N,) int64
     pose: np.ndarray  # (N, 3) float32
     scene_seed: np.ndarray  # (N,) int64
     episode: np.ndarray  # (N,) int64, global episode id (unique across datasets)
-    stretch: np.ndarray  # (N,) int64, episodes joined where `continued` links them
+    stretch: np.ndarray  # (N,) int64, the stretch of engaged autonomy: one an episode (schema 2)
     source: np.ndarray  # (N,) int64, index of the dataset it came from
 
     def __len__(self) -> int:
         return len(self.turn)
 
 
-def load(roots, images: bool = True) -> Frames:
-    """Load datasets in our format into memory (PNG decoded once, in parallel)."""
+def _decode(pngs: list[bytes]) -> np.ndarray:
+    """PNG bytes to (N, H, W, 3) RGB, in parallel."""
     from concurrent.futures import ThreadPoolExecutor
 
     import cv2
+
+    decode = lambda b: cv2.cvtColor(cv2.imdecode(np.frombuffer(b, np.uint8), cv2.IMREAD_COLOR),  # noqa: E731
+                                    cv2.COLOR_BGR2RGB)
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
+        return np.stack(list(pool.map(decode, pngs, chunksize=256)))
+
+
+def _columns(root: Path, images: bool) -> dict:
+    """One dataset's frames as arrays: its LeRobot episodes, then the unfinished stretch (if any) as
+    one more episode that ended without a disengagement."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    quiet_datasets()
-    parts = []
-    episode_offset = stretch_offset = 0
-    for k, root in enumerate([Path(r) for r in roots]):
-        if not root.exists():
-            raise DatasetError(f"{root} does not exist")
-        with reading(root):  # the last commit, whole, even while a recorder appends to it
-            info = read_info(root)
-            check_schema(info["features"], root)
-            if info["total_frames"] == 0:
-                raise DatasetError(f"{root} is empty")
-            check_files(root)
+    with reading(root):  # the last commit, whole, even while a recorder appends to it
+        info = read_info(root)
+        check_schema(info, root)
+        check_files(root)
+        segments = [read_segment(p, images) for p in unfinished_segments(root)]
+        if info["total_frames"] == 0 and not segments:
+            raise DatasetError(f"{root} is empty")
+        table = None
+        if info["total_episodes"]:
             try:
                 table = LeRobotDataset(repo_id_for(root), root=root).hf_dataset.with_format("arrow")[:]
             except Exception as e:
                 raise DatasetError(f"{root} does not load as a LeRobot dataset: {type(e).__name__}: {e}") from e
-
+    parts = []
+    if table is not None:
         def col(name):  # (N, width): lerobot stores shape-(1,) features as scalars
             values = table.column(name).to_numpy(zero_copy_only=False)
             return np.stack(values).reshape(len(values), -1) if values.dtype == object else values[:, None]
 
-        episode = table.column("episode_index").to_numpy()
-        continued = col("continued")[:, 0].astype(bool)
-        first = np.r_[True, episode[1:] != episode[:-1]]
-        stretch = np.cumsum(first & ~continued) - 1
-        if images:
-            pngs = [b["bytes"] for b in table.column("observation.image").to_pylist()]
-            decode = lambda b: cv2.cvtColor(cv2.imdecode(np.frombuffer(b, np.uint8), cv2.IMREAD_COLOR),  # noqa: E731
-                                            cv2.COLOR_BGR2RGB)
-            with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
-                image = np.stack(list(pool.map(decode, pngs, chunksize=256)))
-        else:
-            image = np.zeros((len(episode), 0, 0, 3), np.uint8)
-        action = col("action")
-        parts.append(Frames(
-            image=image,
-            turn=action[:, 0].astype(np.float32),
-            disengaged=col("disengaged")[:, 0].astype(bool),
-            reason=col("reason")[:, 0],
-            pose=col("observation.state").astype(np.float32),
-            scene_seed=col("scene_seed")[:, 0],
-            episode=episode + episode_offset,
-            stretch=stretch + stretch_offset,
-            source=np.full(len(episode), k),
-        ))
-        episode_offset += int(episode.max()) + 1
-        stretch_offset += int(stretch.max()) + 1
+        n = table.num_rows
+        parts.append(dict(
+            image=_decode([b["bytes"] for b in table.column("observation.image").to_pylist()]) if images
+            else np.zeros((n, 0, 0, 3), np.uint8),
+            turn=col("action")[:, 0].astype(np.float32), disengaged=col("next.done")[:, 0].astype(bool),
+            reason=col("reason")[:, 0].astype(np.int64), pose=col("pose").astype(np.float32),
+            scene_seed=col("scene_seed")[:, 0].astype(np.int64), episode=table.column("episode_index").to_numpy()))
+    for s in segments:
+        n = len(s["heading_change"])
+        parts.append(dict(
+            image=s["image"] if images else np.zeros((n, 0, 0, 3), np.uint8), turn=s["heading_change"],
+            disengaged=np.zeros(n, bool), reason=np.full(n, REASON_NONE, np.int64), pose=s["pose"],
+            scene_seed=s["scene_seed"], episode=np.full(n, info["total_episodes"], np.int64)))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def load(roots, images: bool = True) -> Frames:
+    """Load datasets in our format into memory (PNG decoded once, in parallel)."""
+    quiet_datasets()
+    parts, offset = [], 0
+    for k, root in enumerate([Path(r) for r in roots]):
+        if not root.exists():
+            raise DatasetError(f"{root} does not exist")
+        c = _columns(root, images)
+        episode = c.pop("episode") + offset
+        parts.append(Frames(**c, episode=episode, stretch=episode, source=np.full(len(episode), k)))
+        offset = int(episode.max()) + 1
     return Frames(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in Frames.__dataclass_fields__})
 
 

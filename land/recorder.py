@@ -3,11 +3,29 @@
 lerobot 0.4.4 writes parquet footers and episode metadata only at finalize(), so a killed writer
 leaves a dataset that does not load. The Recorder therefore never writes into the live dataset: it
 keeps finished frames in memory and writes them, on a background thread, into a staging copy (hard
-links to the live dataset's immutable parquet files, real copies of the few files lerobot
-rewrites), finalizes it and swaps it with the live directory in one atomic rename. At any instant
-the live directory is a complete, finalized dataset.
+links to the live dataset's immutable files, real copies of the few files lerobot rewrites),
+finalizes it and swaps it with the live directory in one atomic rename. At any instant the live
+directory is a complete, finalized dataset.
 
-The promises, each tested (tests/test_recorder.py) and measured (benchmarks/kill_collect.py):
+One episode is one stretch, however long it runs, and a commit still holds everything recorded
+before it. A LeRobot episode must be written whole (save_episode), so a stretch still in progress at
+a commit cannot be one yet. Its frames go into the same snapshot beside LeRobot's files, in
+`unfinished/` (land.dataset.UNFINISHED): one raw .npz segment a commit, immutable, appended to; when
+the stretch ends, the commit that writes it as a LeRobot episode reads them back and deletes them,
+in the same atomic swap. Two alternatives were weighed and dropped. Cutting a long stretch into
+episodes linked by a `continued` flag (schema 1) made every LeRobot tool see several episodes, so a
+delta_timestamps window at a cut was padded and never reached the disengagement. Rewriting the
+unfinished episode inside LeRobot's files at every commit would re-encode its PNGs each time (a cost
+that grows with the square of a stretch: a 1 km stretch on the robot is 2,000 frames, some 15 s of
+writing, every 20 s), and would mean editing lerobot's files and stats by hand. Here each frame is
+PNG-encoded once, as before; a stretch in progress costs a raw write (55 KB a frame) per commit and
+a read back at its end. The readers (land.dataset.load, and scene_seeds for --resume) read
+`unfinished/` as the last, cut-short stretch, so nothing committed is out of their sight; a
+LeRobotDataset sees it once the stretch ends, or after a kill once the next writer opens the dataset
+(collect.py --resume, or tools/upgrade_dataset.py --finish), which writes it as the episode it was.
+
+The promises, each tested (tests/test_recorder.py, tests/test_lerobot_dataset.py) and measured
+(benchmarks/kill_collect.py):
 - One writer per dataset: an OS lock (`.NAME.writer`, flock) held for the whole recording; only
   its holder cleans up what a killed writer left. Readers (land.dataset.load) never change
   anything and read the last commit whole: the swap waits while one holds `.NAME.lock` shared.
@@ -16,7 +34,9 @@ The promises, each tested (tests/test_recorder.py) and measured (benchmarks/kill
   batch is handed over when it is `commit_every_s` old or when it holds as many frames as the
   writer, at its measured speed, can commit in half that time. On a robot (2 frames/s) nothing
   ever waits. (A reader holding the shared lock for long, such as a load() of a large dataset,
-  holds the swap back and can stretch one commit past the bound.)
+  holds the swap back and can stretch one commit past the bound; so can the commit that ends a
+  long stretch, which writes all its frames through lerobot: in the sim at most a 250 m scene, 500
+  frames, a few seconds.)
 - A failed write (a full disk, a vanished drive) or a signal during the final save leaves the last
   commit intact and says so in one line.
 """
@@ -32,23 +52,36 @@ import signal
 import sys
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .dataset import (
     FEATURES,
+    SCHEMA_KEY,
+    SCHEMA_VERSION,
     TASK,
+    UNFINISHED,
     DatasetError,
     Frame,
+    card_text,
     check_files,
     check_schema,
     quiet_datasets,
     read_info,
     repo_id_for,
+    segment_frames,
+    segment_length,
     sibling,
+    unfinished_segments,
+    write_segment,
 )
 from .spec import FPS
+
+# lerobot's stats take a histogram of next.done and the intervention flags, and numpy says once
+# that it casts the bools to uint8 (right, and nothing to act on).
+warnings.filterwarnings("ignore", "Converting input from bool", RuntimeWarning)
 
 INITIAL_FRAMES_PER_S = 50.0  # the writer's speed assumed until a batch has been timed (measured: 70-230)
 BATCH_TIME_SHARE = 0.5  # a batch should take at most this share of commit_every_s to write
@@ -113,7 +146,7 @@ def _recover(root: Path) -> None:
     shutil.rmtree(staging, ignore_errors=True)
 
 
-_REWRITTEN = {"meta/info.json", "meta/stats.json", "meta/tasks.parquet"}  # lerobot rewrites these in place
+_REWRITTEN = {"meta/info.json", "meta/stats.json", "meta/tasks.parquet", "README.md"}  # rewritten in place
 
 
 def _clone(src: Path, dst: Path) -> None:
@@ -157,6 +190,22 @@ def _why(e: BaseException, where: Path) -> str:
     return os.strerror(code) if code else f"{type(e).__name__}: {e}"
 
 
+def _row(f: Frame) -> dict:
+    """A frame in FEATURES (land/dataset.py says what each is)."""
+    return {
+        "observation.image": f.image,
+        "action": np.array([f.heading_change, f.speed], np.float32),
+        "next.reward": np.array([-1.0 if f.disengaged else 0.0], np.float32),
+        "next.done": np.array([bool(f.disengaged)]),
+        "intervention": np.array([bool(f.disengaged)]),
+        "complementary_info.is_intervention": np.array([bool(f.disengaged)]),
+        "reason": np.array([f.reason]),
+        "scene_seed": np.array([f.scene_seed]),
+        "pose": np.asarray(f.pose, np.float32),
+        "task": TASK,
+    }
+
+
 class Recorder:
     """Appends episodes to a LeRobot dataset at `root`, crash-safe (see the module docstring).
 
@@ -171,8 +220,13 @@ class Recorder:
         self.root = Path(root).resolve()
         self.staging = sibling(self.root, "staging")
         self.commit_every_s, self.max_buffer = commit_every_s, max_buffer
-        self.committed_frames = self.committed_episodes = 0
+        self.committed_frames = self.committed_episodes = 0  # what the live dataset holds, unfinished/ too
         self.failed: DatasetError | None = None  # the first write that failed; nothing is written after it
+        # Finished stretches not yet handed to the writer, as (its first frames are in unfinished/,
+        # the rest); the stretch in progress: its frames not yet handed over, and whether earlier ones are.
+        self._episodes: list[tuple[bool, list[Frame]]] = []
+        self._current: list[Frame] = []
+        self._current_unfinished = False
         try:
             self.root.parent.mkdir(parents=True, exist_ok=True)
             self._lock = _WriterLock(self.root)
@@ -187,10 +241,7 @@ class Recorder:
                 why = _why(e, self.root.parent)
                 raise DatasetError(f"cannot record into {self.root}: {why}; nothing in it was changed") from None
             raise
-        self._episodes: list[tuple[bool, list[Frame]]] = []  # finished, not yet committed: (continued, frames)
-        self._current: list[Frame] = []
-        self._continued = False  # the current episode continues a stretch committed early
-        self._last_commit = self._current_since = time.monotonic()
+        self._last_commit = time.monotonic()
         self.batch_cap = min(max_buffer, max(MIN_BATCH, int(INITIAL_FRAMES_PER_S * BATCH_TIME_SHARE * commit_every_s)))
         self._in_flight = 0  # frames handed to the writer, not yet committed
         self._worker: threading.Thread | None = None
@@ -208,38 +259,53 @@ class Recorder:
         if resume and not self.root.exists():
             raise DatasetError(f"--resume: {self.root} does not exist")
         if not resume:
-            return LeRobotDataset.create(repo_id_for(self.root), fps=FPS, features=FEATURES, root=self.staging,
-                                         robot_type=robot_type, use_videos=False, image_writer_threads=2)
-        check_schema(read_info(self.root)["features"], self.root)
+            return self._create(robot_type)
+        info = read_info(self.root)
+        check_schema(info, self.root)
         check_files(self.root)
+        left = sum(segment_length(p, self.root) for p in unfinished_segments(self.root))
+        if left:  # a killed recorder's stretch in progress: it ended there, the next commit writes it
+            self._episodes.append((True, []))
+        self.committed_frames = info["total_frames"] + left
+        self.committed_episodes = info["total_episodes"] + bool(left)
+        if info["total_episodes"] == 0:  # killed in its first stretch: lerobot cannot open it, start afresh
+            dataset = self._create(info["robot_type"])
+            if left:
+                shutil.copytree(self.root / UNFINISHED, self.staging / UNFINISHED, copy_function=os.link)
+            return dataset
         _clone(self.root, self.staging)
         dataset = LeRobotDataset(repo_id_for(self.root), root=self.staging)
         dataset.start_image_writer(num_processes=0, num_threads=2)
-        self.committed_frames = dataset.meta.total_frames
-        self.committed_episodes = dataset.meta.total_episodes
         return dataset
+
+    def _create(self, robot_type: str):
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+        from lerobot.datasets.utils import write_info
+
+        ds = LeRobotDataset.create(repo_id_for(self.root), fps=FPS, features=FEATURES, root=self.staging,
+                                   robot_type=robot_type, use_videos=False, image_writer_threads=2)
+        ds.meta.info[SCHEMA_KEY] = SCHEMA_VERSION
+        write_info(ds.meta.info, ds.root)
+        return ds
 
     # frames ----------------------------------------------------------------------------------
     def add(self, frame: Frame) -> None:
-        if not self._current:
-            self._current_since = time.monotonic()
         self._current.append(frame)
         if frame.disengaged:
             self.end_episode()
-        elif len(self._current) >= self.batch_cap or time.monotonic() - self._current_since > self.commit_every_s:
-            self._split()  # a long stretch: commit what there is, continue in a new episode
+        elif self._due():
+            self.commit()  # a long stretch: what there is of it goes into unfinished/
 
     def end_episode(self) -> None:
-        if self._current:
-            self._episodes.append((self._continued, self._current))
-        self._current, self._continued = [], False
-        if time.monotonic() - self._last_commit > self.commit_every_s or self.buffered >= self.batch_cap:
+        if self._current or self._current_unfinished:
+            self._episodes.append((self._current_unfinished, self._current))
+        self._current, self._current_unfinished = [], False
+        if self._due():
             self.commit()
 
-    def _split(self) -> None:
-        self._episodes.append((self._continued, self._current))
-        self._current, self._continued = [], True
-        self.commit()
+    def _due(self) -> bool:
+        return self.buffered > 0 and (time.monotonic() - self._last_commit > self.commit_every_s
+                                      or self.buffered >= self.batch_cap)
 
     @property
     def buffered(self) -> int:
@@ -253,15 +319,18 @@ class Recorder:
 
     # commits ---------------------------------------------------------------------------------
     def commit(self, wait: bool = False) -> None:
-        """Hand the finished episodes to the writer thread (waits for the previous batch first)."""
+        """Hand the finished episodes, and the stretch in progress so far, to the writer thread (waits
+        for the previous batch first)."""
         self._join()
         with _sigint_deferred():  # a Ctrl-C here must neither drop nor double a batch
             batch, self._episodes = self._episodes, []
+            segment, self._current = self._current, []
+            self._current_unfinished |= bool(segment)
             self._last_commit = time.monotonic()
-            if batch:
-                self._in_flight = sum(len(frames) for _, frames in batch)
+            if batch or segment:
+                self._in_flight = sum(len(frames) for _, frames in batch) + len(segment)
                 self._done = threading.Event()
-                self._worker = threading.Thread(target=self._write, args=(batch, self._done, self._closed),
+                self._worker = threading.Thread(target=self._write, args=(batch, segment, self._done, self._closed),
                                                 daemon=True)
                 self._worker.start()
         if wait:
@@ -287,26 +356,27 @@ class Recorder:
             raise self.failed
         self._in_flight = 0
 
-    def _write(self, batch, done: threading.Event, final: bool) -> None:
+    def _write(self, batch, segment, done: threading.Event, final: bool) -> None:
         try:
             quiet_datasets()  # lerobot's own loaders switch the bars back on when they finish
             started = time.monotonic()
-            ds = self.dataset
-            for continued, frames in batch:
+            ds, written = self.dataset, 0
+            for from_unfinished, frames in batch:
+                if from_unfinished:  # the stretch that was in progress: its first frames, a segment at a time
+                    for path in unfinished_segments(self.staging):
+                        for f in segment_frames(path):
+                            ds.add_frame(_row(f))
+                            written += 1
+                    shutil.rmtree(self.staging / UNFINISHED)  # hard links: the live snapshot keeps its own
                 for f in frames:
-                    ds.add_frame({
-                        "observation.image": f.image,
-                        "observation.state": np.asarray(f.pose, np.float32),
-                        "action": np.array([f.heading_change, f.speed], np.float32),
-                        "disengaged": np.array([int(f.disengaged)]),
-                        "reason": np.array([f.reason]),
-                        "continued": np.array([int(continued)]),
-                        "scene_seed": np.array([f.scene_seed]),
-                        "task": TASK,
-                    })
+                    ds.add_frame(_row(f))
                 ds.save_episode()
+                written += len(frames)
+            if segment:
+                write_segment(self.staging, segment)
             frames_done = time.monotonic()
             ds.finalize()
+            (self.staging / "README.md").write_text(card_text(ds.meta.info))
             os.sync()  # on disk before it becomes the live dataset (power loss, not just kill -9)
             with _no_readers(self.root):
                 if self.root.exists():
@@ -314,11 +384,13 @@ class Recorder:
                     shutil.rmtree(self.staging)  # now the previous snapshot
                 else:
                     os.rename(self.staging, self.root)
-            self.committed_frames = ds.meta.total_frames
-            self.committed_episodes = ds.meta.total_episodes
+            left = sum(segment_length(p, self.root) for p in unfinished_segments(self.root))
+            self.committed_frames = ds.meta.total_frames + left
+            self.committed_episodes = ds.meta.total_episodes + bool(left)
             if not final:
                 self._reopen()
-            self._pace(sum(len(frames) for _, frames in batch), frames_done - started, time.monotonic() - frames_done)
+            if written:
+                self._pace(written, frames_done - started, time.monotonic() - frames_done)
         except BaseException as e:  # surfaced to the recording thread at the next commit
             self._error = e
         finally:
@@ -327,14 +399,16 @@ class Recorder:
     def _reopen(self) -> None:
         """Continue appending: a fresh staging copy, and the writer put back into the state lerobot
         leaves it in when it reopens a dataset to resume (new data and episode files), without
-        reloading the frames. Its parquet writers were closed by finalize()."""
+        reloading the frames. Its parquet writers were closed by finalize(). A dataset with no
+        episode yet is only its info.json (and unfinished/), which the clone restores as it was."""
         from lerobot.datasets.utils import load_episodes
 
         _clone(self.root, self.staging)
         ds = self.dataset
         ds.latest_episode = None
         ds.meta.latest_episode = None
-        ds.meta.episodes = load_episodes(self.staging)
+        if ds.meta.total_episodes:
+            ds.meta.episodes = load_episodes(self.staging)
 
     def _pace(self, frames: int, frames_s: float, fixed_s: float) -> None:
         """The next batch's size: what the writer, at the speed just measured, commits in
@@ -354,9 +428,9 @@ class Recorder:
         self._closed = True
         try:
             if self.failed is None:
-                if self._current:
-                    self._episodes.append((self._continued, self._current))
-                    self._current = []
+                if self._current or self._current_unfinished:  # the stretch in progress ends here
+                    self._episodes.append((self._current_unfinished, self._current))
+                    self._current, self._current_unfinished = [], False
                 with self._final_save_signals():
                     if self.unsaved and threading.current_thread() is threading.main_thread():
                         print(f"saving the last {self.unsaved} frames to {self.root}", file=sys.stderr, flush=True)
