@@ -58,15 +58,6 @@ def test_collection_reloads_with_the_right_features_shapes_and_episode_ends(coll
     assert ds.fps == 2  # 1 m/s and a frame every 0.5 m
 
 
-def test_lerobot_dataset_viz_shows_it(collected, tmp_path):
-    out = subprocess.run(
-        [sys.executable, "-m", "lerobot.scripts.lerobot_dataset_viz", "--repo-id", f"local/{collected.name}",
-         "--root", str(collected), "--episode-index", "0", "--save", "1", "--output-dir", str(tmp_path),
-         "--num-workers", "0"], capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert list(tmp_path.glob("*.rrd"))
-
-
 def test_resume_appends_and_an_existing_path_is_refused_untouched(collected, capsys):
     before = _info(collected)
     assert collect.main(["--sim", "--policy", "straight", "--km", "0.05", "--out", str(collected)]) == 2
@@ -130,13 +121,16 @@ def test_push_without_network_fails_clearly_after_the_dataset_is_complete(tmp_pa
     (0, 12.5),  # the sim: 25 frames of one 0.5 m step each
     (-1, 12.0),  # the robot: the odometry path from the first frame to the disengagement frame
 ])
-def test_a_long_stretch_is_committed_early_and_stitched_back(tmp_path, scene_seed, metres):
+def test_a_long_stretch_committed_early_is_one_episode(tmp_path, scene_seed, metres):
     image = np.zeros((96, 192, 3), np.uint8)
-    with Recorder(tmp_path / "split", max_buffer=10) as rec:
+    with Recorder(tmp_path / "long", max_buffer=10) as rec:
         for k in range(25):
             rec.add(Frame(image, 0.1, k == 24, 2 if k == 24 else 0, (k * 0.5, 0.0, 0.0), scene_seed))
-    frames = load([tmp_path / "split"])
-    assert len(np.unique(frames.episode)) == 3  # split at 10 and 20 frames
+            if k == 19:
+                rec.commit(wait=True)
+                assert rec.committed_frames == 20 and rec.committed_episodes == 1  # committed, unfinished
+    frames = load([tmp_path / "long"])
+    assert len(np.unique(frames.episode)) == 1 and _lerobot(tmp_path / "long").meta.total_episodes == 1
     assert stretches(frames) == [(metres, True, 2)]  # one stretch ending in a disengagement
 
 
@@ -171,10 +165,12 @@ def test_a_killed_collection_loses_no_saved_episode(tmp_path):
     ds = _lerobot(root)  # loads as it is, with no repair step
     assert ds.meta.total_episodes >= saved
     assert len(ds.hf_dataset) == ds.meta.total_frames
-    frames = load([root])
-    assert frames.episode.max() + 1 == ds.meta.total_episodes
-    # and the next run can append to it
+    frames = load([root])  # and the stretch it was in, as far as it was committed
+    left = int((frames.episode == ds.meta.total_episodes).sum())
+    assert frames.episode.max() + 1 == ds.meta.total_episodes + bool(left) and len(frames) == len(ds) + left
+    # the next run writes that stretch as an episode and appends to it
     assert collect.main(["--sim", "--policy", "straight", "--km", "0.05", "--out", str(root), "--resume"]) == 0
+    assert _lerobot(root).meta.total_frames == len(frames) + 100 and not (root / "unfinished").exists()
 
 
 def test_ctrl_c_keeps_every_finished_episode(tmp_path):

@@ -194,3 +194,42 @@ def test_a_broken_policy_stops_the_drive_in_one_line_and_keeps_the_recording(tmp
     _, status = run(SimRobot(seed=2), policy, 1000.0, recorder, "test")
     assert status == 1 and "non-finite heading change" in capsys.readouterr().err
     assert len(load([tmp_path / "ds"])) == 40
+
+
+KILLED_IN_A_STRETCH = """
+import os, signal, sys
+import numpy as np
+from land.dataset import Frame
+from land.recorder import Recorder
+rec = Recorder(sys.argv[1], max_buffer=8)
+for k in range(int(sys.argv[2])):  # a finished stretch (disengaged at frame 4), then one that goes on
+    rec.add(Frame(np.full((96, 192, 3), k, np.uint8), 0.01 * k, k == 4, 1 if k == 4 else 0, (k, 0, 0), 2))
+rec.commit(wait=True)
+os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+@pytest.mark.parametrize("frames, finished", [(30, 1), (4, 0)])  # a stretch after a finished one; the first
+def test_a_kill_in_a_long_stretch_keeps_it_and_the_next_writer_makes_it_one_episode(tmp_path, frames, finished):
+    from land.dataset import push_to_hub
+
+    from .test_collect import _lerobot
+
+    root = tmp_path / "ds"
+    child = subprocess.run([sys.executable, "-c", KILLED_IN_A_STRETCH, str(root), str(frames)], cwd=ROOT, env=ENV,
+                           capture_output=True, text=True, timeout=300)
+    assert child.returncode == -signal.SIGKILL, child.stderr[-2000:]
+    assert (root / "unfinished").is_dir() and _info(root)["total_episodes"] == finished
+    seen = load([root])  # every committed frame, the stretch in progress as one cut short
+    assert len(seen) == frames and not seen.disengaged[finished * 5:].any()
+    assert (seen.image[:, 0, 0, 0] == np.arange(frames)).all()
+    with pytest.raises(DatasetError, match="--finish"):
+        push_to_hub(root, "someone/x")
+    done = subprocess.run([sys.executable, "tools/upgrade_dataset.py", "--finish", str(root)], cwd=ROOT, env=ENV,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and f"({finished + 1} episodes, {frames} frames)" in done.stdout, done.stderr
+    ds = _lerobot(root)
+    assert ds.meta.total_episodes == finished + 1 and ds.meta.total_frames == frames
+    assert not (root / "unfinished").exists()
+    again = load([root])
+    assert (again.image == seen.image).all() and (again.episode == seen.episode).all()

@@ -6,7 +6,7 @@ from land.dataset import Frames
 from land.windows import Windows, split_by_stretch
 
 
-def _frames(stretch_lengths, disengaged_ends, continued_split=None):
+def _frames(stretch_lengths, disengaged_ends):
     """Frames of several stretches; turn = frame index / 100 so every action is recognisable."""
     n = sum(stretch_lengths)
     stretch = np.repeat(np.arange(len(stretch_lengths)), stretch_lengths)
