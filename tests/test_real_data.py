@@ -117,8 +117,7 @@ def episodes(root: Path) -> dict:
     """The converted columns, read straight from the parquet files."""
     table = pq.read_table(sorted((root / "data").glob("*/*.parquet")))
     col = lambda name: np.stack(table.column(name).to_numpy(zero_copy_only=False))  # noqa: E731
-    return {name: col(name) for name in ("episode_index", "action", "observation.state", "disengaged", "reason",
-                                         "scene_seed", "continued")}
+    return {name: col(name) for name in ("episode_index", "action", "pose", "next.done", "reason", "scene_seed")}
 
 
 def expected(written: dict, turn_sign=-1.0):
@@ -148,11 +147,11 @@ def test_each_rollout_becomes_its_stretches_with_labels_actions_and_poses(author
         src = authors["written"][name]
         turn, dt = src["commands/turn"][idx], src["commands/dt"][idx]
         assert rows.sum() == len(idx)
-        assert e["disengaged"][rows].ravel().tolist() == [0] * (len(idx) - 1) + [int(ended)]
+        assert e["next.done"][rows].ravel().tolist() == [False] * (len(idx) - 1) + [ended]
         assert e["reason"][rows].ravel()[-1] == (REASON_HUMAN if ended else REASON_NONE)
         np.testing.assert_allclose(e["action"][rows, 0], -turn, rtol=1e-6)  # the authors' right-positive, flipped
         np.testing.assert_allclose(e["action"][rows, 1], 0.5 / dt, rtol=1e-5)  # the speed 0.5 m a step implies
-        pose = e["observation.state"][rows]
+        pose = e["pose"][rows]
         steps = np.linalg.norm(np.diff(pose[:, :2], axis=0), axis=1)
         np.testing.assert_allclose(steps, 0.5, rtol=1e-4)
         # yaw += turn, then a 0.5 m step along the new yaw (the authors' path model)
@@ -198,7 +197,7 @@ def test_speed_and_turn_sign_flags_and_a_failed_push(tmp_path):
     e = episodes(out)  # the dataset is whole on disk all the same
     np.testing.assert_allclose(e["action"][:, 0], src["commands/turn"], rtol=1e-6)
     np.testing.assert_allclose(e["action"][:, 1], 2.0)
-    steps = np.linalg.norm(np.diff(e["observation.state"][:, :2], axis=0), axis=1)
+    steps = np.linalg.norm(np.diff(e["pose"][:, :2], axis=0), axis=1)
     np.testing.assert_allclose(steps, 2.0 * src["commands/dt"][:-1], rtol=1e-4)
 
 
