@@ -37,6 +37,7 @@ _P, _L = ctypes.c_void_p, ctypes.c_long
 SIGNATURES = {
     "embed_actions": [_P, _L, _P, _L, _L, _L, _L, _P, _P, _P, _P],
     "lstm_step": [_P, _P, _L, _P, _P, _L, _L, _L, _P, _L, _P, _P, _P, _P],
+    "lstm_rollout": [_P, _L, _L, _P, _L, _L, _L, _L, _L, _L, _L, _L] + [_P] * 12,
 }
 
 
@@ -87,6 +88,7 @@ def load() -> ctypes.CDLL | None:
         return _fallback(f"the fused kernels could not be built or loaded ({e})")
     for name, argtypes in SIGNATURES.items():
         getattr(lib, name).argtypes, getattr(lib, name).restype = argtypes, None
+    lib.rollout_lanes.argtypes, lib.rollout_lanes.restype = [], ctypes.c_long
     lib.build = key.hexdigest()[:16]
     return lib
 

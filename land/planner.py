@@ -11,9 +11,10 @@
 
 The image is encoded once per step and the LSTM state is broadcast over the N samples; the rollout
 runs in chunks that fit the CPU's cache, its action embedding, cell and head in fused C kernels where a
-compiler can build them and they are faster on this machine (the same weights and, to float rounding,
-the same numbers as model.rollout). Which stages the kernels take is measured once per CPU, build and
-size (`choose`) and kept beside the build, so that later runs only read it.
+compiler can build them and they are faster on this machine, or all of it, gate matmuls included, in
+one kernel call (the same weights and, to float rounding, the same numbers as model.rollout). Which
+stages the kernels take is measured once per CPU, build and size (`choose`) and kept beside the
+build, so that later runs only read it.
 """
 
 import os
@@ -72,9 +73,12 @@ def config_of(args, seed: int | None = None) -> "PlannerConfig":
                          seed=seed)
 
 
-STAGES = ("embed", "step")  # what the kernels may take: the action embedding; each step's cell and head
+# What the kernels may take: the action embedding; each step's cell and head; or the whole rollout,
+# gate matmuls included, in one call (which then stands for all three).
+STAGES = ("embed", "step", "rollout")
 NAMES = {(): "PyTorch ops", ("embed",): "fused embedding", ("step",): "fused cell+head",
-         ("embed", "step"): "fused embedding+cell+head"}
+         ("embed", "step"): "fused embedding+cell+head", ("rollout",): "fused rollout"}
+MAX_HIDDEN = 128  # the widest LSTM the fused rollout takes (its per-thread buffers live on the stack)
 
 
 class FastRollout:
@@ -86,7 +90,9 @@ class FastRollout:
     the next step's input row, and the output head reads every step's h from there. The action
     embedding, and each step's cell update and output head, can run in fused C kernels (land/kernels.py),
     one pass over memory each where PyTorch ops make four to six: `fused` names the stages that do
-    (True: all, False or (): none); where the kernels cannot be built, all run in PyTorch ops.
+    (True: all, False or (): none); where the kernels cannot be built, all run in PyTorch ops. The
+    "rollout" stage is all of it, the gate matmuls too, in one call to the kernels (lstm_rollout), which
+    splits the rows into its own cache-sized blocks (the chunk is then unused).
     """
 
     def __init__(self, model: DisengagementModel, fused=True):
@@ -111,12 +117,53 @@ class FastRollout:
         self.workspaces = {}
         # Which stages the kernels take (their accumulators are at most MAX_WIDTH wide), and the weights'
         # addresses for them, fixed for the life of these tensors.
-        self.fused_embed = self.kernels is not None and "embed" in fused and self.embedding <= kernels.MAX_WIDTH
-        self.fused_cell = self.kernels is not None and "step" in fused
+        narrow = self.embedding <= kernels.MAX_WIDTH and len(self.head1[1]) <= kernels.MAX_WIDTH
+        self.whole = self.kernels is not None and "rollout" in fused and narrow and hidden <= MAX_HIDDEN
+        self.fused_embed = (self.kernels is not None and "embed" in fused and self.embedding <= kernels.MAX_WIDTH
+                            and not self.whole)
+        self.fused_cell = self.kernels is not None and "step" in fused and not self.whole
         self.fused_head = self.fused_cell and len(self.head1[1]) <= kernels.MAX_WIDTH
-        self.fused = tuple(s for s, on in zip(STAGES, (self.fused_embed, self.fused_cell)) if on)
+        self.fused = ("rollout",) if self.whole else tuple(
+            s for s, on in zip(STAGES, (self.fused_embed, self.fused_cell)) if on)
         self.embed_ptrs = tuple(t.data_ptr() for t in self.embed1 + self.embed2)
         self.head_ptrs = tuple(t.data_ptr() for t in self.head1 + self.head2)
+        if self.whole:
+            self.pack(w_ih, w_hh, bias)
+
+    def pack(self, w_ih: torch.Tensor, w_hh: torch.Tensor, bias: torch.Tensor) -> None:
+        """The gate weights in lstm_rollout's panels: panel u holds the rows [W_ih; W_hh] and the gate
+        columns (i, f, o, g) of `lanes` hidden units, the hidden size padded with zero weights to a
+        multiple of lanes (the kernels' vector width)."""
+        e, hd, lanes = self.embedding, self.hidden, self.kernels.rollout_lanes()
+        hp = -(-hd // lanes) * lanes
+        full = torch.zeros(e + hp, 4, hp)  # (row, gate, unit)
+        full[:e, :, :hd] = w_ih.reshape(e, 4, hd)
+        full[e: e + hd, :, :hd] = w_hh.reshape(hd, 4, hd)
+        b = torch.zeros(4, hp)
+        b[:, :hd] = bias.view(4, hd)
+        by_panel = full.view(e + hp, 4, hp // lanes, lanes).permute(2, 0, 1, 3)  # (panel, row, gate, lane)
+        self.panels = by_panel.contiguous()
+        self.bias = b.view(4, hp // lanes, lanes).transpose(0, 1).contiguous().view(-1)
+        self.w_hh = by_panel[:, e: e + hd].permute(1, 0, 2, 3).reshape(hd, -1).contiguous()  # for bias0
+        self.bias0, self.c0 = torch.empty_like(self.bias), torch.zeros(hp)
+        self.padded, self.scaled = hp, {}  # the scaled actions' buffer per (N, H)
+        self.rollout_ptrs = (self.panels.data_ptr(), self.bias.data_ptr(), self.bias0.data_ptr(),
+                             *self.embed_ptrs, *self.head_ptrs)
+
+    def whole_rollout(self, h0: torch.Tensor, c0: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """The rollout in one call to the kernels: every row starts from the same (h0, c0), so the first
+        step's recurrent product h0 W_hh is one vector, added to the bias (bias0)."""
+        n, horizon = actions.shape
+        if (n, horizon) not in self.scaled:
+            self.scaled[n, horizon] = torch.empty(n, horizon)
+        scaled = torch.div(actions, TURN_LIMIT, out=self.scaled[n, horizon])  # a / 0.5 as the original
+        torch.addmm(self.bias, h0, self.w_hh, out=self.bias0[None])
+        self.c0[: self.hidden] = c0[0]
+        logits = torch.empty(horizon, n)
+        self.kernels.lstm_rollout(scaled.data_ptr(), horizon, 1, logits.data_ptr(), 1, n, n, horizon,
+                                  self.embedding, self.padded, self.hidden, len(self.head1[1]),
+                                  self.c0.data_ptr(), *self.rollout_ptrs)
+        return logits.t()
 
     def workspace(self, rows: int, horizon: int) -> dict:
         key = (rows, horizon)
@@ -174,6 +221,8 @@ class FastRollout:
     @torch.inference_mode()
     def __call__(self, h0: torch.Tensor, c0: torch.Tensor, actions: torch.Tensor, chunk: int) -> torch.Tensor:
         """(h0, c0) of shape (1, hidden), actions (N, H) -> logits (N, H)."""
+        if self.whole:
+            return self.whole_rollout(h0, c0, actions.contiguous())
         e, hd = self.embedding, self.hidden
         n, horizon = actions.shape
         scaled = (actions / TURN_LIMIT).t().contiguous()  # (H, N), step-major; a / 0.5 as the original

@@ -56,6 +56,27 @@ INLINE float relu(float x) { return x > 0.0f ? x : 0.0f; }
  * independent accumulator chains; E <= MAX_EMBEDDING (fixed-size accumulators, as in the head below). */
 #define EMBED_ROWS 4
 #define MAX_EMBEDDING 64
+/* EMBED_ROWS rows from row r of actions (n of them real) into x[l * width ...] */
+INLINE void embed_rows(const float *restrict actions, long r, long n, float *restrict x, long width, long e,
+                       const float *restrict w1, const float *restrict b1, const float *restrict w2t,
+                       const float *restrict b2) {
+  float a[EMBED_ROWS], acc[EMBED_ROWS][MAX_EMBEDDING];
+  for (long l = 0; l < EMBED_ROWS; l++) {
+    a[l] = actions[r + (l < n ? l : 0)];
+#pragma omp simd
+    for (long j = 0; j < e; j++) acc[l][j] = b2[j];
+  }
+  for (long i = 0; i < e; i++)
+    for (long l = 0; l < EMBED_ROWS; l++) {
+      const float hidden = relu(a[l] * w1[i] + b1[i]);
+#pragma omp simd
+      for (long j = 0; j < e; j++) acc[l][j] += hidden * w2t[i * e + j];
+    }
+  for (long l = 0; l < n; l++)
+#pragma omp simd
+    for (long j = 0; j < e; j++) x[l * width + j] = relu(acc[l][j]);
+}
+
 void embed_actions(const float *restrict actions, long action_stride, float *restrict inputs, long horizon,
                    long rows, long width, long e, const float *restrict w1, const float *restrict b1,
                    const float *restrict w2t, const float *restrict b2) {
@@ -64,23 +85,7 @@ void embed_actions(const float *restrict actions, long action_stride, float *res
   for (long k = 0; k < horizon; k++)
     for (long b = 0; b < blocks; b++) {
       const long r = b * EMBED_ROWS, n = rows - r < EMBED_ROWS ? rows - r : EMBED_ROWS;
-      float a[EMBED_ROWS], acc[EMBED_ROWS][MAX_EMBEDDING];
-      for (long l = 0; l < EMBED_ROWS; l++) {
-        a[l] = actions[k * action_stride + r + (l < n ? l : 0)];
-#pragma omp simd
-        for (long j = 0; j < e; j++) acc[l][j] = b2[j];
-      }
-      for (long i = 0; i < e; i++)
-        for (long l = 0; l < EMBED_ROWS; l++) {
-          const float hidden = relu(a[l] * w1[i] + b1[i]);
-#pragma omp simd
-          for (long j = 0; j < e; j++) acc[l][j] += hidden * w2t[i * e + j];
-        }
-      for (long l = 0; l < n; l++) {
-        float *restrict x = inputs + (k * rows + r + l) * width;
-#pragma omp simd
-        for (long j = 0; j < e; j++) x[j] = relu(acc[l][j]);
-      }
+      embed_rows(actions + k * action_stride, r, n, inputs + (k * rows + r) * width, width, e, w1, b1, w2t, b2);
     }
 }
 
@@ -160,5 +165,145 @@ void lstm_step(const float *restrict gates, const float *c_prev, long c_prev_str
       head_rows(hs, n, logits + r0, 64, 32, w1t, b1, w2, b2[0]);
     else
       head_rows(hs, n, logits + r0, hidden, mid, w1t, b1, w2, b2[0]);
+  }
+}
+
+/* The whole rollout in one pass over the rows: per block of BLOCK rows, on one thread, each step's
+ * action embedding, gate matmul, cell and head, all in that thread's own cache (the stage-by-stage
+ * path above hands every stage's output on to the other core's cache, and makes 2 H + 1 calls from
+ * Python per chunk).
+ *
+ * The gate weights come packed in panels of LANES hidden units (land/planner.py: FastRollout): panel
+ * u is (e + hidden, 4 LANES), its rows [W_ih; W_hh], its columns the gates (i, f, o, g) of units
+ * u LANES ... (u + 1) LANES - 1; hidden is padded to a multiple of LANES with zero weights (a padded
+ * unit keeps c = h = 0, and the head never reads it). A panel's sums for GROUP rows are 4 GROUP
+ * vector accumulators that stay in registers while the rows' inputs are broadcast: AVX-512 has 32
+ * zmm, 6 rows take 24; AVX2 has 16 ymm, 3 rows take 12 (single-threaded rollout, N = 8192, built
+ * with -march=haswell: 20.5 ms, against 21.9 with 2 rows and 24.0 with 4, which spill). The cell
+ * runs on the accumulators at once: the gates never go to memory.
+ * Every row starts from the same (h0, c0), so the first step's recurrent product is one vector, not
+ * one per row: the caller passes bias0 = b + h0 W_hh, packed, and the first step sums over x alone. */
+#if defined(__AVX512F__)
+#define LANES 16
+#define GROUP 6
+#elif defined(__AVX__) || defined(__aarch64__)
+#define LANES 8
+#define GROUP 3
+#else
+#define LANES 4
+#define GROUP 3
+#endif
+#define BLOCK 48  /* rows a thread takes at a time: a multiple of GROUP, ROWS and EMBED_ROWS */
+
+long rollout_lanes(void) { return LANES; }
+
+/* acc[l] = bias + sum_i x[i][l] panel[i] + sum_i h[l][i] panel[e + i], for GROUP rows: x feature-major
+ * (row stride 1, feature stride BLOCK), h row-major (row stride hidden, summed over i < k) */
+INLINE void gates_group(float acc[GROUP][4 * LANES], const float *restrict x, long e, const float *restrict h,
+                        long hidden, long k, const float *restrict panel, const float *restrict bias) {
+  for (long l = 0; l < GROUP; l++)
+#pragma omp simd
+    for (long j = 0; j < 4 * LANES; j++) acc[l][j] = bias[j];
+  for (long i = 0; i < e; i++)
+    for (long l = 0; l < GROUP; l++) {
+      const float v = x[i * BLOCK + l];
+#pragma omp simd
+      for (long j = 0; j < 4 * LANES; j++) acc[l][j] += v * panel[i * 4 * LANES + j];
+    }
+  panel += e * 4 * LANES;
+  for (long i = 0; i < k; i++)
+    for (long l = 0; l < GROUP; l++) {
+      const float v = h[l * hidden + i];
+#pragma omp simd
+      for (long j = 0; j < 4 * LANES; j++) acc[l][j] += v * panel[i * 4 * LANES + j];
+    }
+}
+
+/* The action embedding (as embed_rows, the same sums in the same order) of BLOCK rows' actions a into
+ * x, feature-major (e, BLOCK): LANES rows at a time across a vector, so that the e sums of a row group
+ * are e registers (at e = 16) and the second layer's weights are broadcast. */
+INLINE void embed_block(const float *restrict a, float *restrict x, long e, const float *restrict w1,
+                        const float *restrict b1, const float *restrict w2t, const float *restrict b2) {
+  for (long r = 0; r < BLOCK; r += LANES) {
+    float acc[MAX_EMBEDDING][LANES];
+    for (long j = 0; j < e; j++)
+#pragma omp simd
+      for (long v = 0; v < LANES; v++) acc[j][v] = b2[j];
+    for (long i = 0; i < e; i++) {
+      float hid[LANES];
+#pragma omp simd
+      for (long v = 0; v < LANES; v++) hid[v] = relu(a[r + v] * w1[i] + b1[i]);
+      for (long j = 0; j < e; j++)
+#pragma omp simd
+        for (long v = 0; v < LANES; v++) acc[j][v] += hid[v] * w2t[i * e + j];
+    }
+    for (long j = 0; j < e; j++)
+#pragma omp simd
+      for (long v = 0; v < LANES; v++) x[j * BLOCK + r + v] = relu(acc[j][v]);
+  }
+}
+
+/* The cell on one panel's accumulators, as in lstm_step: c_prev (row stride c_stride, 0: c0 for
+ * every row) -> c (row stride hidden), h (row stride h_stride). */
+INLINE void cell_group(float acc[GROUP][4 * LANES], const float *c_prev, long c_stride, float *c, long hidden,
+                       float *restrict h, long h_stride) {
+  for (long l = 0; l < GROUP; l++) {
+    const float *cp = c_prev + l * c_stride;
+#pragma omp simd
+    for (long j = 0; j < LANES; j++) {
+      float ni, di, nf, df, no, dn, ng, dg, nt, dt;
+      sigmoid_fraction(acc[l][j], &ni, &di);
+      sigmoid_fraction(acc[l][LANES + j], &nf, &df);
+      sigmoid_fraction(acc[l][2 * LANES + j], &no, &dn);
+      tanh_fraction(acc[l][3 * LANES + j], &ng, &dg);
+      const float cn = (nf * cp[j] * di * dg + ni * ng * df) / (df * di * dg);
+      tanh_fraction(cn, &nt, &dt);
+      c[l * hidden + j] = cn;
+      h[l * h_stride + j] = no * nt / (dn * dt);
+    }
+  }
+}
+
+/* actions: scaled, (row r, step k) at actions[r * a_row + k * a_step]; logits likewise with l_row,
+ * l_step; c0: (hidden); panels: (hidden / LANES, e + hidden, 4 LANES); bias, bias0: (hidden / LANES,
+ * 4 LANES); hidden padded, units the real count (the head reads units of h); the embedding's and the
+ * head's weights as embed_actions and lstm_step take them. */
+void lstm_rollout(const float *restrict actions, long a_row, long a_step, float *restrict logits, long l_row,
+                  long l_step, long rows, long horizon, long e, long hidden, long units, long mid,
+                  const float *restrict c0, const float *restrict panels, const float *restrict bias,
+                  const float *restrict bias0, const float *restrict ew1, const float *restrict eb1,
+                  const float *restrict ew2t, const float *restrict eb2, const float *restrict hw1t,
+                  const float *restrict hb1, const float *restrict hw2, const float *restrict hb2) {
+  const long blocks = (rows + BLOCK - 1) / BLOCK, panel = (e + hidden) * 4 * LANES;
+#pragma omp parallel for schedule(static)
+  for (long b = 0; b < blocks; b++) {
+    const long r0 = b * BLOCK, n = rows - r0 < BLOCK ? rows - r0 : BLOCK;
+    /* this step's x (feature-major), h_(k-1) and h_k (alternating), c; rows past n have action 0 */
+    float x[e][BLOCK], h[2][BLOCK][hidden], c[BLOCK][hidden], a[BLOCK], out[BLOCK];
+    for (long k = 0; k < horizon; k++) {
+      float(*cur)[hidden] = h[k & 1], (*next)[hidden] = h[(k + 1) & 1];
+      for (long r = 0; r < BLOCK; r++) a[r] = r < n ? actions[(r0 + r) * a_row + k * a_step] : 0.0f;
+      if (e == 16)
+        embed_block(a, &x[0][0], 16, ew1, eb1, ew2t, eb2);
+      else
+        embed_block(a, &x[0][0], e, ew1, eb1, ew2t, eb2);
+      for (long u = 0; u < hidden / LANES; u++)
+        for (long g = 0; g < BLOCK; g += GROUP) {
+          float acc[GROUP][4 * LANES];  /* step 0: x alone, h0's share is in bias0 */
+          gates_group(acc, &x[0][g], e, &cur[g][0], hidden, k ? hidden : 0, panels + u * panel,
+                      (k ? bias : bias0) + u * 4 * LANES);
+          cell_group(acc, k ? &c[g][u * LANES] : c0 + u * LANES, k ? hidden : 0, &c[g][u * LANES], hidden,
+                     &next[g][u * LANES], hidden);
+        }
+      for (long g = 0; g < BLOCK; g += ROWS) {
+        const float *hs[ROWS];
+        for (long l = 0; l < ROWS; l++) hs[l] = &next[g + l][0];
+        if (units == 64 && mid == 32)
+          head_rows(hs, ROWS, out + g, 64, 32, hw1t, hb1, hw2, hb2[0]);
+        else
+          head_rows(hs, ROWS, out + g, units, mid, hw1t, hb1, hw2, hb2[0]);
+      }
+      for (long r = 0; r < n; r++) logits[(r0 + r) * l_row + k * l_step] = out[r];
+    }
   }
 }

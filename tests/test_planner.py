@@ -83,6 +83,43 @@ def test_fast_rollout_equals_the_model(fused, sizes):
                                    atol=1e-5)
 
 
+def _build_for(march, monkeypatch, tmp_path):
+    """The kernels built for another target (its vector width picks the fused rollout's panels and
+    register blocking: AVX-512, AVX2, SSE2), in a cache of their own."""
+    _fused_kernels()
+    cpu = open("/proc/cpuinfo").read() if os.path.exists("/proc/cpuinfo") else ""
+    needs = {"native": [], "haswell": [" avx2 ", " fma ", " bmi2 "], "x86-64": [" sse2 "]}[march]
+    if not all(flag in cpu for flag in needs):
+        pytest.skip(f"this CPU cannot run a -march={march} build")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(kernels, "TUNED", ([f"-march={march}"],))
+    lib = kernels.load.__wrapped__()
+    monkeypatch.setattr(kernels, "load", lambda: lib)
+    return lib
+
+
+@pytest.mark.parametrize("march", ["native", "haswell", "x86-64"])
+@pytest.mark.parametrize("sizes", [{}, {"lstm": 24, "head": 12, "action_embedding": 8, "horizon": 7},
+                                   {"lstm": 128, "horizon": 1}], ids=["paper", "odd", "widest"])
+def test_every_build_of_the_fused_rollout_equals_the_model(march, sizes, monkeypatch, tmp_path):
+    lib = _build_for(march, monkeypatch, tmp_path)
+    torch.manual_seed(2)
+    m = DisengagementModel(ModelConfig(**sizes)).eval()
+    with torch.no_grad():
+        for p in m.lstm.parameters():
+            p.mul_(4)
+    rollout = FastRollout(m, ("rollout",))
+    assert rollout.fused == ("rollout",) and rollout.padded % lib.rollout_lanes() == 0
+    image = torch.randint(0, 255, (1, 96, 192, 3), dtype=torch.uint8)
+    with torch.inference_mode():
+        h0, c0 = m.initial_state(image)
+        for n in (1, 47, 48, 49, 1000):  # fewer rows than a block, one block, and partial last blocks
+            actions = torch.rand(n, m.config.horizon) - 0.5
+            got = rollout(h0, c0, actions, 2048)
+            assert got.shape == (n, m.config.horizon)
+            np.testing.assert_allclose(got.numpy(), m.rollout(h0, c0, actions).numpy(), atol=1e-5)
+
+
 def test_fused_cell_is_the_lstm_cell_over_the_whole_range():
     lib = _fused_kernels()
     rows, hidden, stride = 64, 16, 20  # h written with a row stride, as into the planner's input rows
