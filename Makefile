@@ -6,11 +6,11 @@ export HF_HUB_OFFLINE := 1
 
 .PHONY: setup test quick reproduce
 
-$(BIN)/.installed: requirements.txt pyproject.toml
+$(BIN)/.installed: requirements.txt pyproject.toml plugins/lerobot_robot_land_jackal/pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -r requirements.txt
-	$(BIN)/pip install --quiet --no-deps --no-build-isolation -e .  # pinned above: nothing new downloads
+	$(BIN)/pip install --quiet --no-deps --no-build-isolation -e . -e plugins/lerobot_robot_land_jackal  # nothing new downloads
 	touch $@
 
 setup: $(BIN)/.installed
