@@ -11,6 +11,13 @@ send_action() returns that speed (what the robot does); keyboard_rover's angular
 taken as a heading change of that many times 0.5 rad. As in collect.py, nothing goes out while the
 person drives (autonomy disengaged); the robot's watchdog stops it when commands stop, and
 disconnect() sends a stop.
+
+Run lerobot's loops at 4 Hz or more (--fps, --dataset.fps; their defaults are 30 and 60): the robot
+holds still after 0.3 s without a command (land/protocol.py WATCHDOG_S), so at our datasets' 2 fps it
+would stop between commands. lerobot-record names the camera observation.images.front, and lerobot
+0.4.4 checks a policy's features before its --dataset.rename_map applies, so a policy trained on our
+datasets (observation.image) drives the robot through collect.py --robot PORT --policy lerobot
+instead, which also records the disengagements.
 """
 
 from lerobot.robots.robot import Robot
