@@ -22,7 +22,6 @@ from where the person put the robot back (a reset with a seed starts the scene a
 import gymnasium as gym
 import numpy as np
 
-from land.dataset import TASK
 from land.spec import REASON_NONE
 
 from .env import SidewalkEnv
@@ -34,7 +33,6 @@ class SidewalkPixels(gym.Env):
     """SidewalkEnv with LeRobot's observation dict; `sim` is the SidewalkEnv it drives."""
 
     metadata = SidewalkEnv.metadata
-    task = TASK  # what lerobot passes a language-conditioned policy
 
     def __init__(self, obs_type: str = "pixels", terminate_on_disengagement: bool = False,
                  render_mode: str | None = None, **sim_kwargs):
