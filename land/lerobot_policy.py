@@ -58,7 +58,7 @@ class LeRobotPolicy:
         if len(images) != 1 or others:  # this robot has one camera and its pose, nothing else
             raise CheckpointError(f"the LeRobot policy {path} reads {sorted(inputs)}: this robot gives one camera "
                                   f"image and the pose ({STATE})")
-        self.image_key, self.reads_state = images[0], STATE in inputs
+        self.image_key = images[0]
         wants = {self.image_key: (3, IMAGE_HEIGHT, IMAGE_WIDTH), STATE: (3,)}
         for key, feature in inputs.items():
             if tuple(feature.shape) != wants[key]:
@@ -72,8 +72,9 @@ class LeRobotPolicy:
         from lerobot.envs.utils import preprocess_observation
 
         batch = preprocess_observation({"pixels": obs.image, "agent_pos": np.asarray(obs.pose, np.float32)})
-        batch = {self.image_key: batch["observation.image"], "task": [TASK]} | (
-            {STATE: batch[STATE]} if self.reads_state else {})
+        # The pose goes along even to a policy that does not read it: lerobot 0.4.4's ACT takes its
+        # latent's device from batch["observation.state"] regardless (modeling_act.py, ACT.forward).
+        batch = {self.image_key: batch["observation.image"], STATE: batch[STATE], "task": [TASK]}
         with torch.inference_mode():
             action = self.postprocessor(self.policy.select_action(self.preprocessor(batch)))
         return float(np.clip(action[0, 0].item(), -TURN_LIMIT, TURN_LIMIT))  # what is recorded is what is driven

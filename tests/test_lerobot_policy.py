@@ -43,6 +43,9 @@ def tiny_act(tmp_path_factory):
     loader = torch.utils.data.DataLoader(ds, batch_size=4, shuffle=True)
     losses = []
     for _, batch in zip(range(3), loader):
+        # lerobot 0.4.4's ACT takes a device from batch["observation.state"] even when it reads no state,
+        # and our datasets have none (land/dataset.py): a placeholder, never read
+        batch.setdefault("observation.state", torch.zeros(len(batch["action"]), 0))
         loss, _ = policy.forward(preprocessor(batch))
         optimizer.zero_grad()
         loss.backward()
@@ -57,11 +60,10 @@ def tiny_act(tmp_path_factory):
 
 def test_evaluate_drives_the_test_sidewalks_with_a_lerobot_policy(tiny_act, tmp_path):
     out = tmp_path / "eval"
-    assert evaluate.main(["--sim", "--policy", "straight", f"lerobot={tiny_act}", "--km", "0.05",
-                          "--out", str(out)]) == 0
-    results = json.loads((out / "results.json").read_text())
-    assert [r["policy"].split()[0] for r in results] == ["straight", "lerobot"]
-    assert abs(sum(t["metres"] for t in results[1]["trajectories_list"]) - 50.0) < 1.0
+    assert evaluate.main(["--sim", "--policy", f"lerobot={tiny_act}", "--km", "0.05", "--out", str(out)]) == 0
+    [result] = json.loads((out / "results.json").read_text())
+    assert result["policy"].startswith("lerobot") and result["checkpoint"] == str(tiny_act)
+    assert abs(sum(t["metres"] for t in result["trajectories_list"]) - 50.0) < 1.0
 
 
 def test_collect_records_a_lerobot_policys_drive(tiny_act, tmp_path):
