@@ -195,7 +195,8 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
     if not train_w.positive.any():
         raise DatasetError("every disengagement landed in the holdout split: record more data")
     pad = frames.turn[train_mask]  # padding actions are drawn from the (training) dataset's actions
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    # fused: Adam's update in one kernel, not ten small ops per tensor (the same update to float rounding)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, fused=True)
     print(f"{len(train_w.starts)} training and {len(hold_w.starts)} holdout windows")
 
     jitter = torch.Generator().manual_seed(cfg.seed)
