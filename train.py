@@ -12,6 +12,7 @@ AUROC. Writes runs/NAME/model.safetensors (weights + configs, land/model.py), lo
 """
 
 import argparse
+import ctypes
 import json
 import math
 import sys
@@ -165,8 +166,23 @@ def build_model(cfg: TrainConfig, device):
     return model_class(mcfg).to(device), mcfg
 
 
+def keep_freed_memory() -> None:
+    """Have glibc keep the memory a training step frees for the next step, instead of handing it back
+    to the kernel: a step allocates and frees tens of megabytes of activations and gradients, and every
+    fresh page is a page fault (about 6,000 a step at batch 32, a tenth of the step on one core).
+    Allocations up to 32 MB (the most glibc allows) come from the heap, which is trimmed only beyond
+    1 GB free. Where there is no glibc, nothing changes."""
+    try:
+        libc = ctypes.CDLL(None)
+        libc.mallopt(-3, 32 << 20)  # M_MMAP_THRESHOLD
+        libc.mallopt(-1, 1 << 30)  # M_TRIM_THRESHOLD
+    except (OSError, AttributeError, TypeError):
+        pass
+
+
 def loop(steps: int, batch_size: int, update, evaluate_fn, eval_every: int, desc: str, log: list) -> dict:
     """The optimisation loop every method shares: progress bar, log, periodic holdout evaluation."""
+    keep_freed_memory()
     t0, metrics, recent = time.perf_counter(), {}, []
     with tqdm(range(1, steps + 1), desc=desc, unit="step") as bar:
         for step in bar:
