@@ -117,7 +117,7 @@ def plot_fig7(results: list[dict], path: Path, title: str, labels: list[str] | N
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 5), layout="constrained")
-    longest = max([r["longest_m"] for r in results] + [50.0])
+    longest = max([r["longest_m"] for r in results] + [55.0])  # room for the 50 m line's label
     for r, label in zip(results, labels or [legend_label(r) for r in results]):
         x, frac = survival_curve([t["metres"] for t in r["trajectories_list"]])
         ax.step(x, frac, where="post", label=label)
