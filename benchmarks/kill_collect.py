@@ -3,16 +3,21 @@ it lost against what land/recorder.py promises.
 
 The promise (README, collect.py --help): a kill -9 loses at most the frames produced in the last
 2 x --commit-every seconds. Each trial runs the real `collect.py --sim --policy random` (short
-episodes: the writer's hardest case) in a child process whose Recorder.add also writes the time of
-every frame into a shared memory-mapped file, which outlives the kill. After a random wait the
-parent sends SIGKILL, loads the dataset as it was left, and prints per kill
+episodes: the most commits) in a child process whose Recorder.add also writes the time of every
+frame into a shared memory-mapped file, which outlives the kill. After a random wait the parent
+sends SIGKILL, loads the dataset as it was left (land.dataset.load: its episodes and the stretch in
+progress at the last commit, land/recorder.py), and prints per kill
 
     lost = frames produced - frames in the dataset      bound = frames produced in [kill - 2T, kill]
+
+--policy scripted drives 250 m stretches with no disengagement: each spans many commits, and the
+commit that ends one writes its 500 frames through lerobot at once (the other hard case).
 
 Target (printed, never asserted): lost <= bound in every trial.
 
     python benchmarks/kill_collect.py                        (20 kills, --commit-every 5: about 8 min)
     python benchmarks/kill_collect.py --kills 5 --commit-every 2
+    python benchmarks/kill_collect.py --kills 5 --policy scripted
 """
 
 import argparse
@@ -53,12 +58,12 @@ def child(times_path: str, argv: list[str]) -> int:
     return collect.main(argv)
 
 
-def trial(tmp: Path, k: int, commit_every: float, kill_after: float) -> dict:
+def trial(tmp: Path, k: int, policy: str, commit_every: float, kill_after: float) -> dict:
     from land.dataset import DatasetError, load
 
     out, times_path = tmp / f"kill{k}", tmp / f"times{k}.f64"
     np.memmap(times_path, dtype=np.float64, mode="w+", shape=(CAPACITY + 1,)).flush()
-    argv = ["--sim", "--policy", "random", "--km", "1000", "--seed", str(k), "--commit-every", str(commit_every),
+    argv = ["--sim", "--policy", policy, "--km", "1000", "--seed", str(k), "--commit-every", str(commit_every),
             "--out", str(out)]
     env = dict(os.environ, HF_HUB_OFFLINE="1")
     proc = subprocess.Popen([sys.executable, __file__, "--child", str(times_path), "--", *argv], cwd=ROOT, env=env,
@@ -86,6 +91,8 @@ def trial(tmp: Path, k: int, commit_every: float, kill_after: float) -> dict:
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--kills", type=int, default=20, help="trials, each killed at a random moment")
+    p.add_argument("--policy", default="random", choices=("random", "scripted"),
+                   help="collect.py --policy: random (stretches of a few metres) or scripted (250 m ones)")
     p.add_argument("--commit-every", type=float, default=5.0, help="collect.py --commit-every (seconds)")
     p.add_argument("--longest", type=float, default=30.0, help="kill at most this many seconds after the first frame")
     p.add_argument("--seed", type=int, default=0, help="seed of the kill moments")
@@ -94,7 +101,7 @@ def main() -> int:
     if args.child:
         return child(args.child, [a for a in rest if a != "--"])
     print(describe("lerobot", "pyarrow", "numpy"), flush=True)
-    print(f"collect.py --sim --policy random --commit-every {args.commit_every:g}: {args.kills} kills -9 at "
+    print(f"collect.py --sim --policy {args.policy} --commit-every {args.commit_every:g}: {args.kills} kills -9 at "
           f"uniform moments in [1, {args.longest:g}] s after the first frame; bound = frames of the last "
           f"{2 * args.commit_every:g} s", flush=True)
     moments = random.Random(args.seed)
@@ -102,7 +109,7 @@ def main() -> int:
     rows = []
     try:
         for k in range(args.kills):
-            row = trial(tmp, k, args.commit_every, moments.uniform(1.0, args.longest))
+            row = trial(tmp, k, args.policy, args.commit_every, moments.uniform(1.0, args.longest))
             rows.append(row)
             verdict = "ok" if row["lost"] <= row["bound"] else "OVER THE BOUND"
             print(f"kill {k + 1:2d} at {row['after']:5.1f} s: produced {row['produced']:6d}, saved {row['saved']:6d}, "
