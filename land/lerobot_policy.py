@@ -41,16 +41,12 @@ class LeRobotPolicy:
         from lerobot.configs.types import FeatureType
         from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
-        source = resolve(path)
-        try:  # a missing file, no network for a Hub id, a foreign config: one line
-            config = PreTrainedConfig.from_pretrained(source)
-            config.device = device or ("cuda" if torch.cuda.is_available() else "cpu")
-            self.policy = get_policy_class(config.type).from_pretrained(source, config=config)
-            self.preprocessor, self.postprocessor = make_pre_post_processors(
-                config, pretrained_path=source, preprocessor_overrides={"device_processor": {"device": config.device}})
-        except Exception as e:
-            msg = str(e).strip().splitlines()[0] if str(e).strip() else ""
-            raise CheckpointError(f"cannot load the LeRobot policy {path} ({type(e).__name__}: {msg})") from None
+        source = resolve(path)  # lerobot's own errors (no network for a Hub id ...): make_policy() makes them one line
+        config = PreTrainedConfig.from_pretrained(source)
+        config.device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+        self.policy = get_policy_class(config.type).from_pretrained(source, config=config)
+        self.preprocessor, self.postprocessor = make_pre_post_processors(
+            config, pretrained_path=source, preprocessor_overrides={"device_processor": {"device": config.device}})
         self.policy.eval()
         inputs = config.input_features
         images = [k for k, f in inputs.items() if f.type is FeatureType.VISUAL]

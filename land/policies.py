@@ -44,6 +44,12 @@ class Noisy:
 HUB = "hub:"  # a checkpoint named hub:USER/NAME is the model.safetensors that tools/hub.py pushed there
 
 
+def one_line(e: Exception) -> str:
+    """An exception from a library (the Hub's, lerobot's) as `Type: first line`, for a one-line error."""
+    msg = str(e).strip().splitlines()[0] if str(e).strip() else ""
+    return f"{type(e).__name__}: {msg}" if msg else type(e).__name__
+
+
 def fetch(checkpoint: str) -> str:
     """The local path of a checkpoint: itself, or for hub:REPO_ID the Hub's copy (downloaded, or cached)."""
     if not checkpoint.startswith(HUB):
@@ -56,8 +62,7 @@ def fetch(checkpoint: str) -> str:
     try:
         return hf_hub_download(repo_id, "model.safetensors")
     except Exception as e:  # offline and not cached, no such repo, no permission: one line
-        msg = str(e).strip().splitlines()[0] if str(e).strip() else ""
-        raise CheckpointError(f"cannot download {checkpoint} ({type(e).__name__}: {msg})") from None
+        raise CheckpointError(f"cannot download {checkpoint} ({one_line(e)})") from None
 
 
 def make_policy(name: str, robot=None, checkpoint: str | None = None, seed: int = 0, planner=None):
@@ -92,9 +97,15 @@ def make_policy(name: str, robot=None, checkpoint: str | None = None, seed: int 
         return baselines.POLICIES[name](baselines.load(fetch(checkpoint), name)[0])
     if name == "lerobot":
         from .lerobot_policy import LeRobotPolicy
+        from .model import CheckpointError
 
         if checkpoint is None:
             raise ValueError("--policy lerobot needs a saved LeRobot policy (a directory or a Hub id): "
                              "lerobot=DIR in evaluate.py, --checkpoint DIR in collect.py")
-        return LeRobotPolicy(checkpoint.removeprefix(HUB))  # LeRobot loads Hub ids itself
+        try:
+            return LeRobotPolicy(checkpoint.removeprefix(HUB))  # LeRobot loads Hub ids itself
+        except CheckpointError:
+            raise
+        except Exception as e:  # a missing file, no network for a Hub id, a foreign config: one line
+            raise CheckpointError(f"cannot load the LeRobot policy {checkpoint} ({one_line(e)})") from None
     raise ValueError(f"unknown policy '{name}'")

@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from land import flags  # noqa: E402
 from land.dataset import CARD, DatasetError, load, push_to_hub  # noqa: E402
 from land.model import CheckpointError, load_state  # noqa: E402
-from land.policies import HUB, fetch  # noqa: E402
+from land.policies import HUB, fetch, one_line  # noqa: E402
 
 METHODS = {"land": "LaND's disengagement model f(o_t, a_t:t+H) -> P(disengaged at t..t+H) (eq. 1), driven by its "
                    "MPC planner (eqs. 2-3)",
@@ -32,11 +32,6 @@ METHODS = {"land": "LaND's disengagement model f(o_t, a_t:t+H) -> P(disengaged a
 
 class HubError(Exception):
     """The Hub refused or could not be reached: one line."""
-
-
-def _one_line(e: Exception) -> str:
-    msg = str(e).strip().splitlines()[0] if str(e).strip() else ""
-    return f"{type(e).__name__}: {msg}" if msg else type(e).__name__
 
 
 def model_card(meta: dict, repo_id: str) -> str:
@@ -91,7 +86,7 @@ def push_checkpoint(path: str, repo_id: str, private: bool = False) -> str:
         api.upload_file(path_or_fileobj=card.encode(), path_in_repo="README.md", repo_id=repo_id,
                         commit_message="model card")
     except Exception as e:  # no token, no network, no permission
-        raise HubError(f"push to {repo_id} failed ({_one_line(e)}); the checkpoint is unchanged at {path}") from None
+        raise HubError(f"push to {repo_id} failed ({one_line(e)}); the checkpoint is unchanged at {path}") from None
     return f"https://huggingface.co/{repo_id}"
 
 
