@@ -4,7 +4,7 @@
     python tools/convert_hdf5.py experiments/hdf5s/holdout --out data/berkeley_holdout
 
 Each rollout file becomes one episode (more where it holds a disengagement before its end): the
-frames fisheye-rectified and resized as the authors did (land/camera.py), `disengaged` from
+frames fisheye-rectified and resized as the authors did (land/camera.py), `next.done` from
 `collision`, the heading change from `commands/turn` (sign flipped to ours: --turn-sign), the pose
 integrated from the turns at 0.5 m a step (or --speed x commands/dt). A malformed file is refused in
 one line and the rest converted. Layout and checks: docs/real_data.md.
