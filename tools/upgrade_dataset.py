@@ -88,8 +88,11 @@ def v1_frames(root: Path):
             table = pq.read_table(path, columns=V1_COLUMNS)
         cols = {c: table.column(c).to_pylist() for c in V1_COLUMNS}
         for k in range(table.num_rows):
-            png = np.frombuffer(cols["observation.image"][k]["bytes"], np.uint8)
-            image = cv2.cvtColor(cv2.imdecode(png, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+            bgr = cv2.imdecode(np.frombuffer(cols["observation.image"][k]["bytes"], np.uint8), cv2.IMREAD_COLOR)
+            if bgr is None:
+                raise DatasetError(f"{root} is damaged: the image of frame {cols['frame_index'][k]} of episode "
+                                   f"{cols['episode_index'][k]} ({path.relative_to(root)}) does not decode")
+            image = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
             heading_change, speed = cols["action"][k]
             new_stretch = cols["frame_index"][k] == 0 and not cols["continued"][k]
             yield new_stretch, Frame(image, heading_change, bool(cols["disengaged"][k]), cols["reason"][k],
