@@ -24,6 +24,7 @@ from land.model import CheckpointError
 from land.policies import make_policy
 from land.recorder import Recorder
 from land.robot import add_sim_arguments, make_robot
+from sim2d import monitor
 
 
 def parse_args(argv=None):
@@ -44,6 +45,7 @@ def parse_args(argv=None):
     p.add_argument("--seed", type=int, default=0,
                    help="first sim scene (training scenes are < 100000; evaluate.py uses 100000 and up)")
     add_sim_arguments(p)
+    monitor.add_arguments(p)
     p.add_argument("--commit-every", type=float, default=20.0,
                    help="seconds between crash-safe commits: a kill -9 loses at most the last 2x this much "
                         "(at least 1)")
@@ -57,7 +59,9 @@ def parse_args(argv=None):
     # Below 1 s between commits a commit's fixed cost (finalize, sync, swap) dominates.
     flags.check(p, args, {"km": flags.POSITIVE, "episodes": flags.at_least(1), "seed": flags.at_least(0),
                           "commit_every": (lambda v: 1 <= v < math.inf, "at least 1 second and finite"),
-                          **flags.PLANNER, "speed": flags.SPEED})
+                          **flags.PLANNER, "speed": flags.SPEED, **monitor.RULES})
+    if args.robot and not monitor.config_of(args).exact:
+        p.error("--monitor-* set the simulated monitor: on the robot the person is the monitor")
     return args
 
 
@@ -90,6 +94,8 @@ def main(argv=None) -> int:
                   file=sys.stderr)
         robot = make_robot(args.sim, args.robot, seed=first_scene, scene_length=args.scene_length,
                            **jackal.options(args))
+        if args.sim and not monitor.config_of(args).exact:  # the labels are this monitor's decisions
+            monitor.install(robot, monitor.config_of(args, seed))
         policy = make_policy(args.policy, robot, args.checkpoint, seed=seed, planner=planner.config_of(args, seed=seed))
     except (DatasetError, CheckpointError, ValueError, ConnectionError) as e:
         recorder.close()  # records nothing: the dataset stays as it was

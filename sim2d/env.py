@@ -116,6 +116,11 @@ class SidewalkEnv(gym.Env):
             self.ground.window(position, self.body.angle)
         return _REASON_OF_MATERIAL[self.ground.material_at(position)]
 
+    def _verdict(self) -> int:
+        """The monitor's decision after each substep of step(): the exact monitor disengages on the
+        failure itself (sim2d/monitor.py gives it a person's reaction delay, misses, false alarms and margin)."""
+        return self._check(load_ground=False)
+
     # --- gymnasium ----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         self.odometry = 0.0  # a new episode: the same seed gives the same info (gymnasium's check_env)
@@ -144,7 +149,7 @@ class SidewalkEnv(gym.Env):
             yaw_mid = body.angle + 0.5 * turn * dt  # constant curvature over the substep
             body.velocity = (STEP_M * math.cos(yaw_mid), STEP_M * math.sin(yaw_mid))
             self.space.step(dt)
-            reason = self._check(load_ground=False)
+            reason = self._verdict()
             if reason != REASON_NONE:
                 break
         self.path_index = self.scene.nearest_index(self.body.position, self.path_index)
