@@ -40,6 +40,7 @@ class PlannerConfig:
     alpha: float = 0.0  # weight of the goal-heading term of eq. 2 (0: no junctions to choose at)
     goal: float = 0.0  # g, the desired heading change
     code_cost: bool = False  # the original code's cost: 0.5^h weights (sum H), + 0.05 a^2, mean over h
+    disagreement: float = 0.0  # weight of an ensemble's spread in the cost (land/ensemble.py; 0: the paper's)
     chunk: int = 2048  # samples per rollout chunk (cache-sized)
     fused: bool = True  # the fused C kernels (land/kernels.py) for the stages where they measure faster here
     seed: int = 0
@@ -377,9 +378,11 @@ class Planner:
             actions[:, h] = beta * (shifted[h] + eps[:, h]) + (1 - beta) * actions[:, h - 1]
         return actions.clamp_(-TURN_LIMIT, TURN_LIMIT)
 
-    def cost(self, prob: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    def cost(self, prob: torch.Tensor, actions: torch.Tensor, spread: torch.Tensor | None = None) -> torch.Tensor:
         cfg = self.config
         per_step = self.weights * prob + cfg.alpha * (actions - cfg.goal) ** 2  # eq. 2
+        if spread is not None and cfg.disagreement:  # an ensemble's std of d_hat per step: avoid what it doubts
+            per_step = per_step + cfg.disagreement * spread
         if cfg.code_cost:
             return (per_step + 0.05 * actions**2).mean(1)
         return per_step.sum(1)
