@@ -1,0 +1,232 @@
+"""Study 2 of docs/beyond_the_paper.md: knowing when it does not know (land/ensemble.py).
+
+Per seed, three LaND models on the same data: the exact-monitor model of study 1
+(runs/beyond/monitor/exact_sK, train.py --seed K) and two more from train.py with other seeds.
+The ensemble then drives the seed's test sidewalks (those of study 1) with the exact monitor:
+
+  plain          the ensemble planner, no penalty, no asking; recorded (collect.py's dataset) for
+                 the calibration and logged for the offline ask curve
+  lambda=L       PlannerConfig.disagreement = L: the cost adds L x the members' spread
+  ask@qQ         stop and ask when the chosen plan's uncertainty is above the Q-th percentile of
+                 the plain drive's: the person (the map-reading scripted policy) drives 2 m
+
+From the plain drive, offline: requests per 100 m against the share of disengagements a request
+would have come in time for (the next 2 m handed to the person), for the ensemble's spread, for the
+ensemble's own P of the chosen plan, and for asking at random. Calibration on the recorded test
+drive: every window with all its actions real, P(disengaged within H) of member 0 and of the
+ensemble mean against what happened: reliability diagram and ECE.
+
+    python tools/ensemble_study.py --seeds 0 1 2
+    python tools/ensemble_study.py --plot          # the figures and table from what exists
+
+Writes runs/beyond/ensemble/, data/beyond/ensemble/, results/beyond/ensemble/ and
+docs/img/ensemble_asks.png, docs/img/ensemble_calibration.png.
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+import algorithm1  # noqa: E402
+import evaluate  # noqa: E402
+import train  # noqa: E402
+from land.dataset import load  # noqa: E402
+from land.drive import run  # noqa: E402
+from land.ensemble import EnsemblePlanner, StopAndAsk, asks_offline, ece, load_members, reliability  # noqa: E402
+from land.metrics import auroc  # noqa: E402
+from land.planner import PlannerConfig  # noqa: E402
+from land.recorder import Recorder  # noqa: E402
+from land.robot import SimRobot  # noqa: E402
+from land.windows import Windows  # noqa: E402
+from sim2d import ScriptedPolicy  # noqa: E402
+from tools.monitor_study import FIRST_SCENES  # noqa: E402
+
+TAKEOVER_M = 2.0  # the person drives this far after a request
+LAMBDAS = (1.0, 3.0)
+ASK_QUANTILES = (90, 97)
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds of study 1's exact-monitor runs")
+    p.add_argument("--members", type=int, default=3, help="K, models in the ensemble")
+    p.add_argument("--steps", type=int, default=3000, help="training steps of the added members (as study 1)")
+    p.add_argument("--km", type=float, default=1.0, help="km of test sidewalks per drive (as study 1)")
+    p.add_argument("--num-samples", type=int, default=1024, help="planner samples N")
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--monitor-root", default="beyond/monitor", help="study 1's data/ROOT and runs/ROOT")
+    p.add_argument("--root", default="beyond/ensemble", help="data/ROOT, runs/ROOT, results/ROOT")
+    p.add_argument("--plot", action="store_true", help="only summarise what exists")
+    return p.parse_args(argv)
+
+
+def members_of(seed: int, args) -> list[Path]:
+    """Member 0 is study 1's exact-monitor model; the others train on its data with other seeds."""
+    name = f"exact_s{seed}"
+    data = [str(Path("data") / args.monitor_root / name / policy) for policy in FIRST_SCENES]
+    paths = [Path("runs") / args.monitor_root / name / "model.safetensors"]
+    for j in range(1, args.members):
+        out = Path("runs") / args.root / f"s{seed}_m{j}"
+        algorithm1.step("train", train.main, ["--data", *data, "--steps", str(args.steps), "--batch-size", "32",
+                                              "--eval-every", str(max(args.steps // 3, 1)),
+                                              "--seed", str(seed + 100 * j), "--out", str(out), "--overwrite"],
+                        out / "model.safetensors", False)
+        paths.append(out / "model.safetensors")
+    return paths
+
+
+def drive(members, seed: int, args, disagreement=0.0, threshold=float("inf"), record: Path | None = None) -> dict:
+    """One drive of the seed's test sidewalks: distance per disengagement, requests, the step log."""
+    test = evaluate.TEST_SEED_BASE + algorithm1.SEED_STRIDE * seed
+    robot = SimRobot(seed=test)
+    planner = EnsemblePlanner(members, PlannerConfig(num_samples=args.num_samples, disagreement=disagreement,
+                                                     seed=test))
+    policy = StopAndAsk(planner, ScriptedPolicy(robot.env), threshold, TAKEOVER_M)
+    recorder = Recorder(record) if record is not None else None
+    log, status = run(robot, policy, args.km * 1000, recorder, f"ensemble s{seed} lambda={disagreement:g} "
+                                                                f"ask>{threshold:.3g}")
+    if status:
+        raise SystemExit(f"the drive stopped (status {status})")
+    autonomous = log.metres - policy.person_m
+    failures = log.disengagements - policy.person_failures
+    return {"disagreement": disagreement, "threshold": threshold, "metres": log.metres, "autonomous_m": autonomous,
+            "disengagements": log.disengagements, "person_failures": policy.person_failures,
+            "requests": policy.requests, "m_per_disengagement": autonomous / max(failures, 1),
+            "log": {k: np.asarray(v).tolist() for k, v in policy.log.items()}}
+
+
+@torch.no_grad()
+def calibration(members, dataset: Path) -> dict:
+    """P(disengaged within H) on every window of the recorded test drive whose H actions are all real."""
+    frames = load([str(dataset)])
+    horizon = members[0].config.horizon
+    w = Windows.of(frames, horizon)
+    starts = w.starts[w.starts + horizon <= w.stretch_end[w.starts]]
+    label = (w.ended[starts] & (starts + horizon >= w.stretch_end[starts])).astype(float)
+    actions = torch.from_numpy(frames.turn[starts[:, None] + np.arange(horizon)].astype(np.float32))
+    probs = []
+    for m in members:
+        out = [torch.sigmoid(m(torch.from_numpy(frames.image[starts[s:s + 256]]), actions[s:s + 256]))[:, -1]
+               for s in range(0, len(starts), 256)]
+        probs.append(torch.cat(out).numpy())
+    probs = np.stack(probs)
+    result = {"windows": len(starts), "base_rate": float(label.mean())}
+    for name, p in (("member0", probs[0]), ("ensemble", probs.mean(0))):
+        r = reliability(p, label)
+        result[name] = {"ece": ece(p, label), "auroc": auroc(p, label), "mean_p": float(p.mean()),
+                        **{k: v.tolist() for k, v in r.items()}}
+    result["spread_auroc"] = auroc(probs.std(0), label)  # does disagreement alone flag the failures?
+    return result
+
+
+def offline_curve(plain: dict, takeover_steps: int) -> dict:
+    """Requests per 100 m and the share of disengagements avoided, over thresholds, per score."""
+    failed = np.asarray(plain["log"]["failed"], bool)
+    steps, out = len(failed), {}
+    for score in ("uncertainty", "plan_prob"):
+        s = np.asarray(plain["log"][score])
+        rows = []
+        for q in (50, 70, 80, 85, 90, 93, 95, 97, 98, 99, 99.5):
+            req, avoided = asks_offline(s, failed, float(np.percentile(s, q)), takeover_steps)
+            rows.append((req / (steps * 0.005), avoided / max(failed.sum(), 1)))  # 200 steps per 100 m
+        out[score] = rows
+    # Asking at random covers takeover_steps steps a request: that share of the failures, on average.
+    out["random"] = [(r, min(1.0, r * takeover_steps / 200)) for r in np.linspace(0, out["uncertainty"][0][0], 20)]
+    return out
+
+
+def plot(summary: dict, asks: Path, calib: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4.5), layout="constrained")
+    styles = {"uncertainty": ("C0", "ensemble spread of P(within H)"), "plan_prob": ("C1", "ensemble mean P(within H)"),
+              "random": ("grey", "asking at random")}
+    for k, (seed, s) in enumerate(sorted(summary.items())):
+        for score, (colour, label) in styles.items():
+            x, y = np.array(s["offline"][score]).T
+            ax.plot(x, y, "-" if score != "random" else ":", color=colour, alpha=0.8,
+                    label=label if k == 0 else None)
+        for d in s["asks"]:
+            f_plain = s["plain"]["disengagements"] / (s["plain"]["metres"] / 100)
+            f_ask = (d["disengagements"] - d["person_failures"]) / (d["autonomous_m"] / 100)
+            ax.plot(d["requests"] / (d["metres"] / 100), 1 - f_ask / f_plain, "s", color="C0",
+                    label="closed loop (spread)" if k == 0 and d is s["asks"][0] else None)
+    ax.set(xlabel="requests per 100 m", ylabel="share of disengagements avoided", ylim=(-0.3, 1.02),
+           title="stop and ask, one line per seed (test sidewalks)")
+    ax.axhline(0, color="black", lw=0.5)
+    ax.legend(fontsize=8)
+    fig.savefig(asks, dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.5), layout="constrained", sharey=True)
+    for ax, name in zip(axes, ("member0", "ensemble")):
+        ax.plot([0, 1], [0, 1], color="grey", lw=0.8, ls=":")
+        for seed, s in sorted(summary.items()):
+            c = s["calibration"][name]
+            used = np.asarray(c["count"]) > 0
+            ax.plot(np.asarray(c["mean_prediction"])[used], np.asarray(c["frequency"])[used], "o-", ms=4,
+                    label=f"seed {seed}: ECE {c['ece']:.3f}, AUROC {c['auroc']:.3f}")
+        ax.set(xlabel="predicted P(disengaged within H = 2 m)", title="single model (member 0)" if name == "member0"
+               else "ensemble mean", xlim=(0, 1), ylim=(0, 1))
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("observed frequency")
+    fig.suptitle("reliability on the test sidewalks (windows of the ensemble's own drive)")
+    fig.savefig(calib, dpi=110)
+    plt.close(fig)
+
+
+def table(summary: dict) -> str:
+    rows = ["| seed | single model (study 1) | ensemble | " + " | ".join(f"ensemble, lambda={x:g}" for x in LAMBDAS)
+            + " | " + " | ".join(f"ask above q{q}: m per dis. (requests per 100 m)" for q in ASK_QUANTILES)
+            + " | ECE single / ensemble |", "|---|" + "---:|" * (4 + len(LAMBDAS) + len(ASK_QUANTILES) - 1)]
+    for seed, s in sorted(summary.items()):
+        cells = [f"{s['single_m']:.1f}" if s["single_m"] else "-", f"{s['plain']['m_per_disengagement']:.1f}"]
+        cells += [f"{d['m_per_disengagement']:.1f}" for d in s["lambdas"]]
+        cells += [f"{d['m_per_disengagement']:.1f} ({d['requests'] / (d['metres'] / 100):.1f})" for d in s["asks"]]
+        cells.append(f"{s['calibration']['member0']['ece']:.3f} / {s['calibration']['ensemble']['ece']:.3f}")
+        rows.append(f"| {seed} | " + " | ".join(cells) + " |")
+    return "\n".join(rows) + "\n"
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    torch.set_num_threads(args.threads)
+    out = Path("results") / args.root
+    out.mkdir(parents=True, exist_ok=True)
+    for seed in args.seeds:
+        path = out / f"s{seed}.json"
+        if args.plot or path.exists():
+            continue
+        members = load_members(members_of(seed, args))
+        recorded = Path("data") / args.root / f"s{seed}_test"
+        if recorded.exists():
+            raise SystemExit(f"{recorded} exists from an unfinished run: remove it to drive again")
+        plain = drive(members, seed, args, record=recorded)
+        u = np.asarray(plain["log"]["uncertainty"])
+        result = {"plain": plain, "lambdas": [drive(members, seed, args, disagreement=x) for x in LAMBDAS],
+                  "asks": [drive(members, seed, args, threshold=float(np.percentile(u, q))) for q in ASK_QUANTILES],
+                  "calibration": calibration(members, recorded)}
+        result["offline"] = offline_curve(plain, round(TAKEOVER_M / 0.5))
+        single = Path("results") / args.monitor_root / f"exact_s{seed}" / "results.json"
+        result["single_m"] = json.loads(single.read_text())[0]["average_m"] if single.exists() else None
+        path.write_text(json.dumps(result))
+    summary = {int(p.stem[1:]): json.loads(p.read_text()) for p in sorted(out.glob("s*.json"))}
+    if not summary:
+        print("error: no finished seed to summarise", file=sys.stderr)
+        return 1
+    plot(summary, Path("docs/img/ensemble_asks.png"), Path("docs/img/ensemble_calibration.png"))
+    (out / "table.md").write_text(table(summary))
+    print(table(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
