@@ -60,14 +60,34 @@ class MobileNetV2Encoder(nn.Module):
         super().__init__()
         from torchvision.models import mobilenet_v2
 
-        net = mobilenet_v2(weights=None)  # ImageNet weights cannot be downloaded here ...
-        if weights:  # ... but load them from a local file where a user has one
+        net = mobilenet_v2(weights=None)
+        if weights:  # a local file of ImageNet weights (train.py --pretrained: imagenet_weights_file())
             state = torch.load(weights, map_location="cpu", weights_only=True)
             net.load_state_dict(state)
         self.features = net.features
 
     def forward(self, x):
         return self.features(x).flatten(1)
+
+
+def imagenet_weights_file() -> str:
+    """torchvision's MobileNetV2 ImageNet weights (IMAGENET1K_V1) through its own download and cache
+    (torch.hub's checkpoints folder, $TORCH_HOME); the cached file's path. Offline (HF_HUB_OFFLINE=1,
+    or no network) and not cached: a CheckpointError naming --imagenet-weights FILE."""
+    from torchvision.models import MobileNet_V2_Weights
+
+    url = MobileNet_V2_Weights.IMAGENET1K_V1.url
+    path = Path(torch.hub.get_dir()) / "checkpoints" / Path(url).name
+    offline = (f"--pretrained: torchvision's MobileNetV2 ImageNet weights are not in its cache ({path.parent}) "
+               f"and cannot be downloaded {{why}}: fetch {url} where there is a network and pass "
+               "--imagenet-weights FILE")
+    if not path.exists() and os.environ.get("HF_HUB_OFFLINE", "0").lower() in ("1", "true", "yes"):
+        raise CheckpointError(offline.format(why="offline (HF_HUB_OFFLINE is set)"))
+    try:
+        MobileNet_V2_Weights.IMAGENET1K_V1.get_state_dict(progress=False, check_hash=True)  # downloads once
+    except Exception as e:  # no network, a proxy, a broken download (the hash)
+        raise CheckpointError(offline.format(why=f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''})"))
+    return str(path)
 
 
 def make_encoder(config: ModelConfig) -> nn.Module:
