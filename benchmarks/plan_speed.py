@@ -1,7 +1,8 @@
 """One LaND planning step (land/planner.py) at N = 8192, H = 4, image encoding included.
 
 Targets checked (printed, never asserted), with the CPU encoder (small_cnn):
-  (a) the median planning step takes at most 20 ms (50 Hz);
+  (a) the median planning step takes at most 10 ms on an Intel CPU, 15 ms on an AMD one (issue 12's
+      targets, for the 2-core Sapphire Rapids and EPYC it names), 20 ms (50 Hz) on any other;
   (b) the LSTM rollout achieves at least half the machine's float32 matmul GFLOP/s, measured in the
       same run (a 2048 x 2048 x 2048 matmul).
 
@@ -55,6 +56,16 @@ def interleaved_ms(fns: dict, repeats: int, warmup: int = 5) -> dict:
     return {name: 1e3 * statistics.median(t) for name, t in times.items()}
 
 
+def step_target_ms() -> float:
+    """Target (a) for this CPU's vendor."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            vendor = next((line.split(":", 1)[1].strip() for line in f if line.startswith("vendor_id")), "")
+    except OSError:
+        vendor = ""
+    return {"GenuineIntel": 10.0, "AuthenticAMD": 15.0}.get(vendor, 20.0)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--encoder", default="small_cnn", help="small_cnn (the CPU default) or mobilenet_v2")
@@ -97,8 +108,9 @@ def main() -> None:
     matmul_gflops = 2 * 2048**3 / (matmul_ms / 1e3) / 1e9
     rollout_gflops = flops / (rollout_ms / 1e3) / 1e9
 
+    target = step_target_ms()
     print(f"planning step (N = {n}, H = {h}, {args.encoder}, image encoding included): median {step_ms:.1f} ms "
-          f"= {1e3 / step_ms:.0f} Hz -- target <= 20 ms: {'MET' if step_ms <= 20 else 'NOT MET'}")
+          f"= {1e3 / step_ms:.0f} Hz -- target <= {target:.0f} ms: {'MET' if step_ms <= target else 'NOT MET'}")
     print(f"  of which: image encoding {encode_ms:.2f} ms, rollout {rollout_ms:.1f} ms "
           f"({NAMES[planner.rollout.fused]}; {NAMES[other.fused]}: {other_ms:.1f} ms)")
     print(f"LSTM rollout: {flops / 1e9:.2f} GFLOP in {rollout_ms:.1f} ms = {rollout_gflops:.0f} GFLOP/s; "

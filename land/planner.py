@@ -147,7 +147,7 @@ class FastRollout:
         self.bias = b.view(4, hp // lanes, lanes).transpose(0, 1).contiguous().view(-1)
         self.w_hh = by_panel[:, e: e + hd].permute(1, 0, 2, 3).reshape(hd, -1).contiguous()  # for bias0
         self.bias0, self.c0 = torch.empty_like(self.bias), torch.zeros(hp)
-        self.padded, self.scaled = hp, {}  # the scaled actions' buffer per (N, H)
+        self.padded = hp
         self.rollout_ptrs = (self.panels.data_ptr(), self.bias.data_ptr(), self.bias0.data_ptr(),
                              *self.embed_ptrs, *self.head_ptrs)
 
@@ -155,13 +155,11 @@ class FastRollout:
         """The rollout in one call to the kernels: every row starts from the same (h0, c0), so the first
         step's recurrent product h0 W_hh is one vector, added to the bias (bias0)."""
         n, horizon = actions.shape
-        if (n, horizon) not in self.scaled:
-            self.scaled[n, horizon] = torch.empty(n, horizon)
-        scaled = torch.div(actions, TURN_LIMIT, out=self.scaled[n, horizon])  # a / 0.5 as the original
         torch.addmm(self.bias, h0, self.w_hh, out=self.bias0[None])
         self.c0[: self.hidden] = c0[0]
         logits = torch.empty(horizon, n)
-        self.kernels.lstm_rollout(scaled.data_ptr(), horizon, 1, logits.data_ptr(), 1, n, n, horizon,
+        # the kernel divides the actions by TURN_LIMIT (a / 0.5 as the original) as it reads them
+        self.kernels.lstm_rollout(actions.data_ptr(), horizon, 1, TURN_LIMIT, logits.data_ptr(), 1, n, n, horizon,
                                   self.embedding, self.padded, self.hidden, len(self.head1[1]),
                                   self.c0.data_ptr(), *self.rollout_ptrs)
         return logits.t()
@@ -223,7 +221,7 @@ class FastRollout:
     def __call__(self, h0: torch.Tensor, c0: torch.Tensor, actions: torch.Tensor, chunk: int) -> torch.Tensor:
         """(h0, c0) of shape (1, hidden), actions (N, H) -> logits (N, H)."""
         if self.whole:
-            return self.whole_rollout(h0, c0, actions.contiguous())
+            return self.whole_rollout(h0, c0, actions.float().contiguous())
         e, hd = self.embedding, self.hidden
         n, horizon = actions.shape
         scaled = (actions / TURN_LIMIT).t().contiguous()  # (H, N), step-major; a / 0.5 as the original

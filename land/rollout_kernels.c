@@ -264,11 +264,13 @@ INLINE void cell_group(float acc[GROUP][4 * LANES], const float *c_prev, long c_
   }
 }
 
-/* actions: scaled, (row r, step k) at actions[r * a_row + k * a_step]; logits likewise with l_row,
+/* actions: (row r, step k) at actions[r * a_row + k * a_step], divided by divisor here (the model's
+ * scaling, a / TURN_LIMIT, the same division as PyTorch's); logits likewise with l_row,
  * l_step; c0: (hidden); panels: (hidden / LANES, e + hidden, 4 LANES); bias, bias0: (hidden / LANES,
  * 4 LANES); hidden padded, units the real count (the head reads units of h); the embedding's and the
  * head's weights as embed_actions and lstm_step take them. */
-void lstm_rollout(const float *restrict actions, long a_row, long a_step, float *restrict logits, long l_row,
+void lstm_rollout(const float *restrict actions, long a_row, long a_step, float divisor, float *restrict logits,
+                  long l_row,
                   long l_step, long rows, long horizon, long e, long hidden, long units, long mid,
                   const float *restrict c0, const float *restrict panels, const float *restrict bias,
                   const float *restrict bias0, const float *restrict ew1, const float *restrict eb1,
@@ -282,7 +284,7 @@ void lstm_rollout(const float *restrict actions, long a_row, long a_step, float 
     float x[e][BLOCK], h[2][BLOCK][hidden], c[BLOCK][hidden], a[BLOCK], out[BLOCK];
     for (long k = 0; k < horizon; k++) {
       float(*cur)[hidden] = h[k & 1], (*next)[hidden] = h[(k + 1) & 1];
-      for (long r = 0; r < BLOCK; r++) a[r] = r < n ? actions[(r0 + r) * a_row + k * a_step] : 0.0f;
+      for (long r = 0; r < BLOCK; r++) a[r] = r < n ? actions[(r0 + r) * a_row + k * a_step] / divisor : 0.0f;
       if (e == 16)
         embed_block(a, &x[0][0], 16, ew1, eb1, ew2t, eb2);
       else
