@@ -31,13 +31,12 @@ from matplotlib.ticker import ScalarFormatter  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import collect  # noqa: E402
-import train  # noqa: E402
 from benchmarks._machine import describe  # noqa: E402
+from benchmarks.train_speed import training_rates  # noqa: E402
 from land.dataset import load  # noqa: E402
 from land.model import DisengagementModel, ModelConfig  # noqa: E402
 from land.planner import NAMES, Planner, PlannerConfig  # noqa: E402
 from land.robot import Observation  # noqa: E402
-from land.windows import split_by_stretch  # noqa: E402
 
 SAMPLES = [1024 * 2**i for i in range(7)]  # 1024 ... 65536
 HORIZONS = [4, 8, 12, 16]
@@ -61,25 +60,6 @@ def step_ms(n: int, horizon: int, repeats: int) -> dict:
                 times[name].append(1e3 * (time.perf_counter() - t))
     return {"N": n, "H": horizon, "choice": NAMES[chosen.rollout.fused],
             **{name: statistics.median(t) for name, t in times.items()}}
-
-
-def training_rates(data: list[str], rounds: int, steps: int) -> dict:
-    """Median samples/s of train.py's fit_land at each batch size (no holdout evaluation)."""
-    frames = load(data)
-    train_mask, _ = split_by_stretch(frames, 0.1, 0)
-    no_holdout = np.zeros(len(frames), bool)
-    rates = {b: [] for b in BATCHES}
-    for r in range(rounds + 1):
-        for b in BATCHES:
-            cfg = train.TrainConfig(data=data, batch_size=b, steps=steps, device="cpu")
-            torch.manual_seed(0)
-            model, _ = train.build_model(cfg, "cpu")
-            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):  # tqdm
-                metrics = train.fit_land(cfg, model, frames, train_mask, no_holdout, "cpu",
-                                         np.random.default_rng(r), [])
-            if r:  # round 0 warms up
-                rates[b].append(metrics["samples_per_s"])
-    return {b: statistics.median(v) for b, v in rates.items()}
 
 
 def plot(by_n: list[dict], by_h: list[dict], rates: dict, machine: str, path: Path) -> None:
@@ -139,7 +119,8 @@ def main() -> None:
         data = [str(Path(tmp) / "random")]
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             collect.main(["--sim", "--policy", "random", "--km", "1", "--out", data[0]])
-        rates = training_rates(data, args.rounds, args.steps)
+        rates = {b: statistics.median(r) for b, r in training_rates(load(data), BATCHES, args.rounds,
+                                                                      args.steps).items()}
     plot(by_n, by_h, rates, machine, Path(args.out))
 
     print("\n| N | H | planning step, chosen | PyTorch ops only | ratio | rollout chosen |")

@@ -1,17 +1,21 @@
-"""Training throughput of train.py's LaND step with the CPU encoder, and its data pipeline alone.
+"""Training throughput of train.py's own LaND loop with the CPU encoder, and its data pipeline alone.
 
 Targets checked (printed, never asserted):
-  (a) at least 1,000 training samples per second (forward, eq. 1 + L2, backward, Adam);
-  (b) the data pipeline (balanced window sampling, padding, image gather, tensors) at least 5x
-      faster than the model step, so it is never the bottleneck.
+  (a) at least 1,500 training samples per second at batch 32 (issue 12), measured on train.fit_land
+      itself: balanced windows, padding, image gather, forward, eq. 1 + L2, backward, Adam, the
+      progress bar; no holdout evaluation;
+  (b) the data pipeline alone (balanced window sampling, padding, image gather, tensors) at least 5x
+      faster than the whole training step, so it is never the bottleneck.
 
-It records a small real dataset with collect.py (or takes --data), loads it as train.py does and
-times both parts separately over the same batches.
+It records a small real dataset with collect.py (or takes --data) and loads it as train.py does.
+Training runs --rounds times after one warm-up run; the median is reported.
 
-    python benchmarks/train_speed.py [--batch-size 32] [--data DIR ...]
+    python benchmarks/train_speed.py [--batch-size 32] [--steps 200] [--rounds 3] [--data DIR ...]
 """
 
 import argparse
+import contextlib
+import io
 import statistics
 import sys
 import tempfile
@@ -26,14 +30,47 @@ import collect  # noqa: E402
 import train  # noqa: E402
 from benchmarks._machine import describe  # noqa: E402
 from land.dataset import load  # noqa: E402
-from land.model import DisengagementModel, ModelConfig  # noqa: E402
-from land.windows import Windows  # noqa: E402
+from land.windows import Windows, split_by_stretch  # noqa: E402
+
+
+def training_rates(frames, batches: list[int], rounds: int, steps: int) -> dict:
+    """Samples/s of train.py's fit_land (no holdout evaluation) at each batch size: {batch: [rate per
+    round]}, the batch sizes in turn each round (a load spike then hits them alike), after one warm-up
+    round."""
+    train_mask, _ = split_by_stretch(frames, 0.1, 0)
+    no_holdout = np.zeros(len(frames), bool)
+    rates = {b: [] for b in batches}
+    for r in range(rounds + 1):
+        for b in batches:
+            cfg = train.TrainConfig(batch_size=b, steps=steps, device="cpu")
+            torch.manual_seed(0)
+            model, _ = train.build_model(cfg, "cpu")
+            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):  # tqdm
+                metrics = train.fit_land(cfg, model, frames, train_mask, no_holdout, "cpu",
+                                         np.random.default_rng(r), [])
+            if r:  # round 0 warms up
+                rates[b].append(metrics["samples_per_s"])
+    return rates
+
+
+def pipeline_rate(frames, batch: int, steps: int) -> float:
+    """Samples/s of fit_land's batch preparation alone (windows, padding, image gather, tensors)."""
+    rng = np.random.default_rng(0)
+    windows = Windows.of(frames, 4)
+    times = []
+    for _ in range(steps):
+        t = time.perf_counter()
+        idx, acts, labels = windows.build(frames, windows.balanced(batch, rng), rng, frames.turn)
+        train.batch_tensors(frames, idx, acts, labels, "cpu")
+        times.append(time.perf_counter() - t)
+    return batch / statistics.median(times)
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--batch-size", type=int, default=32, help="minibatch (paper: 32)")
-    p.add_argument("--steps", type=int, default=200, help="timed steps")
+    p.add_argument("--steps", type=int, default=200, help="training steps per timed run")
+    p.add_argument("--rounds", type=int, default=3, help="timed training runs (after one warm-up run)")
     p.add_argument("--data", nargs="+", help="datasets to use (default: record 1 km of random driving)")
     args = p.parse_args()
     print(describe("torch", "numpy"), f"; torch threads {torch.get_num_threads()}")
@@ -43,43 +80,14 @@ def main() -> None:
             data = [str(Path(tmp) / "random")]
             collect.main(["--sim", "--policy", "random", "--km", "1", "--out", data[0]])
         frames = load(data)
-    rng = np.random.default_rng(0)
-    windows = Windows.of(frames, 4)
-    pad = frames.turn
-    model = DisengagementModel(ModelConfig())
-    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
-
-    def batch():
-        idx, acts, labels = windows.build(frames, windows.balanced(args.batch_size, rng), rng, pad)
-        return train.batch_tensors(frames, idx, acts, labels, "cpu")
-
-    def update(images, acts, labels):
-        logits = model(images, acts)
-        ce = torch.nn.functional.binary_cross_entropy_with_logits(logits, labels, reduction="none").sum(1).mean()
-        loss = ce + train.l2_penalty(model, 1e-2)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-
-    for _ in range(10):
-        update(*batch())
-    data_s, model_s = [], []
-    for _ in range(args.steps):
-        t = time.perf_counter()
-        b = batch()
-        t2 = time.perf_counter()
-        update(*b)
-        data_s.append(t2 - t)
-        model_s.append(time.perf_counter() - t2)
-    data_rate = args.batch_size / statistics.median(data_s)
-    model_rate = args.batch_size / statistics.median(model_s)
-    step_s = statistics.median(data_s) + statistics.median(model_s)
-    total = args.batch_size / step_s
-    print(f"{len(frames)} frames in memory, batch {args.batch_size}, small_cnn")
-    print(f"training: {total:.0f} samples/s (median step {1e3 * step_s:.1f} ms)"
-          f" -- target >= 1000: {'MET' if total >= 1000 else 'NOT MET'}")
-    print(f"data pipeline alone: {data_rate:.0f} samples/s; model step alone: {model_rate:.0f} samples/s; "
-          f"ratio {data_rate / model_rate:.0f}x -- target >= 5x: {'MET' if data_rate >= 5 * model_rate else 'NOT MET'}")
+    rates = training_rates(frames, [args.batch_size], args.rounds, args.steps)[args.batch_size]
+    rate = statistics.median(rates)
+    data_rate = pipeline_rate(frames, args.batch_size, args.steps)
+    print(f"{len(frames)} frames in memory, batch {args.batch_size}, small_cnn, {args.steps} steps a run")
+    print(f"training (train.fit_land): median {rate:.0f} samples/s (runs: {', '.join(f'{x:.0f}' for x in rates)}; "
+          f"{1e3 * args.batch_size / rate:.1f} ms a step) -- target >= 1500: {'MET' if rate >= 1500 else 'NOT MET'}")
+    print(f"data pipeline alone: {data_rate:.0f} samples/s, {data_rate / rate:.0f}x the whole step -- "
+          f"target >= 5x: {'MET' if data_rate >= 5 * rate else 'NOT MET'}")
 
 
 if __name__ == "__main__":
