@@ -9,12 +9,20 @@ minibatches are half windows with a disengagement and half without; windows past
 are padded (land/windows.py). Holdout by stretch of engaged autonomy, with loss, accuracy and
 AUROC. Writes runs/NAME/model.safetensors (weights + configs, land/model.py), log.jsonl, curves.png.
 --method bc | kendall trains the paper's comparisons on the same data (land/baselines.py).
+
+Scaling out: run as it is, or data-parallel over processes (GPUs, nodes) under `accelerate launch
+--multi_gpu --num_processes N train.py ...` or torchrun: each process draws its own --batch-size
+windows, gradients are averaged, rank 0 alone writes; land and bc. On a GPU the forward pass runs in
+bf16 (--precision). --stream reads images from disk per batch (land/streaming.py) for datasets bigger
+than memory; --pretrained starts MobileNetV2 from torchvision's ImageNet weights.
 """
 
 import argparse
+import contextlib
 import ctypes
 import json
 import math
+import os
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -28,6 +36,7 @@ from land import baselines, flags
 from land import model as M
 from land.dataset import DatasetError, load
 from land.metrics import auroc
+from land.streaming import load_lazy
 from land.windows import Windows, split_by_stretch
 
 
@@ -52,6 +61,10 @@ class TrainConfig:
     init: str | None = None  # finetune from this checkpoint (Table II)
     seed: int = 0
     device: str = "auto"  # auto: cuda when there is one
+    precision: str = "auto"  # auto: bf16 autocast on a GPU, fp32 on the CPU
+    pretrained: bool = False  # mobilenet_v2: torchvision's ImageNet weights, downloaded into its cache
+    stream: bool = False  # images read from disk per batch (land/streaming.py), not decoded into memory first
+    stream_cache: str | None = None  # with --stream: raw copies of the images in this folder, no decoding
     overwrite: bool = False  # replace the run already at `out`
 
 
@@ -76,7 +89,14 @@ HELP = {
     "eval_windows": "holdout windows per evaluation",
     "init": "checkpoint to start from (finetuning)",
     "seed": "random seed (split, sampling, initialisation)",
-    "device": "auto | cpu | cuda",
+    "device": "auto | cpu | cuda (under accelerate launch or torchrun, each process takes cuda:LOCAL_RANK)",
+    "precision": "auto (bf16 autocast on a GPU, fp32 on the CPU) | fp32 | bf16",
+    "pretrained": "mobilenet_v2: start from torchvision's ImageNet weights (downloaded once into torchvision's "
+                  "cache; offline, give the file with --imagenet-weights)",
+    "stream": "read each batch's images from disk (the datasets' memory-mapped PNGs) instead of decoding every "
+              "image into memory first (110 MB a km): for datasets bigger than memory",
+    "stream_cache": "with --stream: decode every image once into raw files in this folder (110 MB a km of disk, "
+                    "made again when a dataset changed) and read those, with no decoding per batch",
     "overwrite": "replace the run already in --out (refused otherwise)",
 }
 RULES = {"colour_jitter": flags.between(0, 1, open_high=True),
@@ -108,11 +128,60 @@ def parse_args(argv=None) -> TrainConfig:
         device_of(args.device)
     except RuntimeError:
         p.error(f"--device must be auto, cpu, cuda or cuda:N, not {args.device}")
+    if args.precision not in ("auto", "fp32", "bf16"):
+        p.error(f"--precision must be auto, fp32 or bf16, not {args.precision}")
+    if args.pretrained and (args.encoder != "mobilenet_v2" or args.imagenet_weights):
+        p.error("--pretrained needs --encoder mobilenet_v2, and no --imagenet-weights (which gives the weights itself)")
+    if args.stream_cache:
+        args.stream = True
     return TrainConfig(**vars(args))
 
 
 def device_of(name: str) -> torch.device:
     return torch.device("cuda" if name == "auto" and torch.cuda.is_available() else "cpu" if name == "auto" else name)
+
+
+def rank() -> int:
+    return torch.distributed.get_rank() if torch.distributed.is_initialized() else 0
+
+
+def world() -> int:
+    return torch.distributed.get_world_size() if torch.distributed.is_initialized() else 1
+
+
+def start_processes(device: torch.device) -> torch.device:
+    """Join the other processes where a launcher (accelerate launch, torchrun) started several: it sets
+    WORLD_SIZE, RANK, LOCAL_RANK, MASTER_ADDR and MASTER_PORT. The device this process trains on."""
+    if int(os.environ.get("WORLD_SIZE", "1")) <= 1:
+        return device
+    if device.type == "cuda":
+        device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
+        torch.cuda.set_device(device)
+    torch.distributed.init_process_group("nccl" if device.type == "cuda" else "gloo")
+    return device
+
+
+def data_parallel(model: torch.nn.Module) -> torch.nn.Module:
+    """The module that training calls: DDP averages the gradients over the processes (one process:
+    the model itself, so nothing changes)."""
+    return torch.nn.parallel.DistributedDataParallel(model) if world() > 1 else model
+
+
+def autocast(cfg, device):
+    """bf16 autocast where --precision asks for it (auto: on a GPU); fp32 otherwise."""
+    bf16 = cfg.precision == "bf16" or (cfg.precision == "auto" and torch.device(device).type == "cuda")
+    return torch.autocast(torch.device(device).type, torch.bfloat16) if bf16 else contextlib.nullcontext()
+
+
+@torch.no_grad()
+def replicas_differ(model: torch.nn.Module) -> float:
+    """The largest difference of any weight between a process's replica and rank 0's (0: they agree)."""
+    mine = torch.cat([p.detach().reshape(-1).float() for p in model.parameters()])
+    theirs = mine.clone()
+    torch.distributed.broadcast(theirs, 0)
+    most = (mine - theirs).abs().max()
+    torch.distributed.all_reduce(most, torch.distributed.ReduceOp.MAX)
+    return float(most)
 
 
 def l2_penalty(model: torch.nn.Module, weight: float) -> torch.Tensor:
@@ -184,14 +253,14 @@ def loop(steps: int, batch_size: int, update, evaluate_fn, eval_every: int, desc
     """The optimisation loop every method shares: progress bar, log, periodic holdout evaluation."""
     keep_freed_memory()
     t0, metrics, recent = time.perf_counter(), {}, []
-    with tqdm(range(1, steps + 1), desc=desc, unit="step") as bar:
+    with tqdm(range(1, steps + 1), desc=desc, unit="step", disable=rank() > 0) as bar:
         for step in bar:
             recent.append(update())
             if not math.isfinite(recent[-1]):  # diverged: stop now, nothing of it is worth saving
                 raise ValueError(f"{desc}: the training loss is {recent[-1]} at step {step}: the model diverged "
                                  f"(lower --lr?); nothing saved")
             if step % 50 == 0 or step == steps:
-                rate = step * batch_size / (time.perf_counter() - t0)
+                rate = step * batch_size * world() / (time.perf_counter() - t0)
                 loss, recent = float(np.mean(recent)), []  # the mean since the last entry: one batch is noisy
                 log.append({"stage": desc, "step": step, "loss": loss, "samples_per_s": rate})
                 shown = {k.replace("holdout_", "hold_"): f"{v:.3f}" for k, v in metrics.items()
@@ -200,7 +269,7 @@ def loop(steps: int, batch_size: int, update, evaluate_fn, eval_every: int, desc
             if evaluate_fn is not None and (step % eval_every == 0 or step == steps):
                 metrics = evaluate_fn()
                 log.append({"stage": desc, "step": step, **metrics})
-    return {**metrics, "samples_per_s": steps * batch_size / (time.perf_counter() - t0)}
+    return {**metrics, "samples_per_s": steps * batch_size * world() / (time.perf_counter() - t0)}
 
 
 def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dict:
@@ -215,7 +284,8 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, fused=True)
     print(f"{len(train_w.starts)} training and {len(hold_w.starts)} holdout windows")
 
-    jitter = torch.Generator().manual_seed(cfg.seed)
+    jitter = torch.Generator().manual_seed(cfg.seed + rank())
+    net = data_parallel(model)
 
     def update() -> float:
         idx, acts, labels = train_w.build(frames, train_w.balanced(cfg.batch_size, rng), rng, pad)
@@ -226,7 +296,8 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
             flip = torch.rand(len(images), generator=jitter) < 0.5
             images = torch.where(flip[:, None, None, None], images.flip(2), images)
             acts = torch.where(flip[:, None], -acts, acts)
-        logits = model(images, acts)
+        with autocast(cfg, device):
+            logits = net(images, acts).float()
         ce = torch.nn.functional.binary_cross_entropy_with_logits(logits, labels, reduction="none").sum(1).mean()
         loss = ce + l2_penalty(model, cfg.l2)  # eq. 1 + L2
         opt.zero_grad(set_to_none=True)
@@ -235,6 +306,7 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
         return ce.item()
 
     hold = (lambda: evaluate(model, frames, hold_w, pad, device, cfg.eval_windows)) if len(hold_w.starts) else None
+    hold = hold if rank() == 0 else None  # one process evaluates
     return loop(cfg.steps, cfg.batch_size, update, hold, cfg.eval_every, "train land", log)
 
 
@@ -245,10 +317,12 @@ def fit_bc(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dict:
     labels = torch.from_numpy(baselines.bc_labels(frames.turn))
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     print(f"behavioural cloning on {len(train_idx)} frames ({(~keep).sum()} within 2 m of a disengagement left out)")
+    net = data_parallel(model)
 
     def update() -> float:
         idx = rng.choice(train_idx, cfg.batch_size)
-        logits = model(torch.from_numpy(frames.image[idx]).to(device))
+        with autocast(cfg, device):
+            logits = net(torch.from_numpy(frames.image[idx]).to(device)).float()
         loss = torch.nn.functional.cross_entropy(logits, labels[idx].to(device))
         opt.zero_grad(set_to_none=True)
         (loss + l2_penalty(model, cfg.l2)).backward()
@@ -265,7 +339,8 @@ def fit_bc(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dict:
         return {"holdout_loss": float(torch.nn.functional.cross_entropy(logits, labels[idx])),
                 "holdout_accuracy": float((logits.argmax(1) == labels[idx]).float().mean())}
 
-    return loop(cfg.steps, cfg.batch_size, update, hold if len(hold_idx) else None, cfg.eval_every, "train bc", log)
+    return loop(cfg.steps, cfg.batch_size, update, hold if len(hold_idx) and rank() == 0 else None, cfg.eval_every,
+                "train bc", log)
 
 
 def fit_kendall(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dict:
@@ -340,10 +415,25 @@ def train(cfg: TrainConfig) -> dict:
     if (existing := [n for n in RUN_FILES if (out / n).exists()]) and not cfg.overwrite:
         raise ValueError(f"{out} holds a run already ({', '.join(existing)}): pass --overwrite to replace it, "
                          "or choose another --out")
+    if cfg.method == "kendall" and int(os.environ.get("WORLD_SIZE", "1")) > 1:
+        raise ValueError("--method kendall trains in one process (its VAE and DDPG are not data-parallel)")
+    if cfg.pretrained:  # into torchvision's cache once; the file's path goes into the model config
+        cfg.imagenet_weights = M.imagenet_weights_file()
+    device = start_processes(device_of(cfg.device))
+    try:
+        return train_here(cfg, out, device)
+    finally:
+        if torch.distributed.is_initialized():
+            torch.distributed.destroy_process_group()
+
+
+def train_here(cfg: TrainConfig, out: Path, device) -> dict:
+    """train() in this process (one of several under a launcher: the same model, its own batches)."""
     torch.manual_seed(cfg.seed)
-    rng = np.random.default_rng(cfg.seed)
-    device = device_of(cfg.device)
-    frames = load(cfg.data)
+    rng = np.random.default_rng(cfg.seed if rank() == 0 else [cfg.seed, rank()])
+    if rank() > 0:  # rank 0 speaks for all
+        sys.stdout = open(os.devnull, "w")
+    frames = load_lazy(cfg.data, cache=cfg.stream_cache) if cfg.stream else load(cfg.data)
     if not frames.disengaged.any():
         raise DatasetError(f"no disengagement in {', '.join(cfg.data)}: LaND learns from disengagements, so "
                            "record with a policy that fails sometimes")
@@ -355,6 +445,10 @@ def train(cfg: TrainConfig) -> dict:
     log: list[dict] = []
     metrics = fit(cfg, model, frames, train_mask, hold_mask, device, rng, log)
     metrics = {**metrics, "frames": len(frames), "disengagements": int(frames.disengaged.sum())}
+    if world() > 1:
+        metrics = {**metrics, "processes": world(), "replicas_max_difference": replicas_differ(model)}
+    if rank() > 0:  # only the main process writes
+        return metrics
     M.save(out / "model.safetensors", model.cpu(), cfg.method, mcfg, asdict(cfg), metrics)
     with open(out / "log.jsonl", "w") as f:
         f.writelines(json.dumps(r) + "\n" for r in log)
