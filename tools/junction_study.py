@@ -1,0 +1,159 @@
+"""Study 3 of docs/beyond_the_paper.md: goals at junctions, eq. 2's alpha * ||a - g||^2 term.
+
+LaND drives junction scenes (sim2d/junctions.py: the test palette's scenes from --first-scene with
+side paths, and a route of left/straight commands) with the exact monitor. While the route's cue is
+on (CUE_M before a junction until the robot has taken an arm) the planner's goal term is on, g =
+--goal-left for a left command and 0 for straight; elsewhere alpha = 0, the paper's planner. Measured
+per alpha: the share of junctions where the robot took the commanded arm (a disengagement between
+the cue and the decision fails the junction), and metres per disengagement over the whole drive.
+The models are study 1's exact-monitor models (one per seed), each on its own scenes.
+
+    python tools/junction_study.py --seeds 0 1 2
+    python tools/junction_study.py --plot
+
+Writes results/beyond/junctions/ (SEED_ALPHA.json, summary.json, table.md) and docs/img/junctions.png.
+"""
+
+import argparse
+import json
+import statistics
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import torch  # noqa: E402
+
+import algorithm1  # noqa: E402
+from land.drive import run  # noqa: E402
+from land.model import load  # noqa: E402
+from land.planner import Planner, PlannerConfig  # noqa: E402
+from land.robot import SimRobot  # noqa: E402
+from sim2d.junctions import JunctionEnv  # noqa: E402
+
+ALPHAS = (0.0, 0.3, 1.0, 3.0, 10.0)
+
+
+class GoalCue:
+    """The LaND planner with eq. 2's goal term on while the route's cue is: g from the command."""
+
+    def __init__(self, planner: Planner, env: JunctionEnv, alpha: float, goals: dict):
+        self.planner, self.env, self.alpha, self.goals = planner, env, alpha, goals
+        self.reset = planner.reset
+
+    def __call__(self, obs) -> float:
+        cue = self.env.route_cue()
+        self.planner.config = replace(self.planner.config, alpha=self.alpha if cue else 0.0,
+                                      goal=self.goals.get(cue, 0.0))
+        return self.planner(obs)
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="study 1's exact-monitor seeds")
+    p.add_argument("--alphas", type=float, nargs="+", default=list(ALPHAS), help="weights of the goal term")
+    p.add_argument("--goal-left", type=float, default=0.4, help="g for a left command (rad per 0.5 m step)")
+    p.add_argument("--km", type=float, default=1.0, help="km of junction scenes per drive")
+    p.add_argument("--first-scene", type=int, default=150_000,
+                   help="first junction scene (test palette; seed K adds K x 1000)")
+    p.add_argument("--num-samples", type=int, default=1024, help="planner samples N")
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--monitor-root", default="beyond/monitor", help="study 1's runs/ROOT")
+    p.add_argument("--out", default="results/beyond/junctions", help="results directory")
+    p.add_argument("--figure", default="docs/img/junctions.png", help="the figure")
+    p.add_argument("--plot", action="store_true", help="only summarise what exists")
+    return p.parse_args(argv)
+
+
+def drive(model, scene: int, alpha: float, goal_left: float, km: float, num_samples: int) -> dict:
+    """One drive over junction scenes from `scene`: every junction's (command, what it took), and the
+    distance per disengagement."""
+    robot = SimRobot(seed=scene)
+    robot.env = JunctionEnv()
+    planner = Planner(model, PlannerConfig(num_samples=num_samples, seed=scene))
+    log, status = run(robot, GoalCue(planner, robot.env, alpha, {"left": goal_left, "straight": 0.0}),
+                      km * 1000, None, f"junctions from {scene}, alpha={alpha:g}")
+    if status:
+        raise SystemExit(f"the drive stopped (status {status})")
+    outcomes = robot.env.outcomes
+    trials = [(c, t) for c, t in outcomes if t != "skipped"]
+    by = {c: [t == c for cc, t in trials if cc == c] for c in ("left", "straight")}
+    return {"alpha": alpha, "scene": scene, "metres": log.metres, "disengagements": log.disengagements,
+            "m_per_disengagement": log.metres / max(log.disengagements, 1), "outcomes": outcomes,
+            "junctions": len(trials), "success": sum(t == c for c, t in trials) / max(len(trials), 1),
+            **{f"success_{c}": sum(v) / max(len(v), 1) for c, v in by.items()},
+            **{f"junctions_{c}": len(v) for c, v in by.items()}}
+
+
+def table(rows: list[dict]) -> str:
+    out = ["| alpha | junctions taken as commanded (all / left / straight), mean of seeds | junctions per seed | "
+           "disengaged at a junction | m per disengagement, per seed | mean |", "|---:|---|---|---:|---|---:|"]
+    for alpha in sorted({r["alpha"] for r in rows}):
+        mine = [r for r in rows if r["alpha"] == alpha]
+        shares = [statistics.mean(r[k] for r in mine) for k in ("success", "success_left", "success_straight")]
+        failed = sum(t == "disengaged" for r in mine for _, t in r["outcomes"])
+        metres = [r["m_per_disengagement"] for r in mine]
+        out.append(f"| {alpha:g} | {' / '.join(f'{100 * s:.0f}%' for s in shares)} | "
+                   f"{', '.join(str(r['junctions']) for r in mine)} | {failed} | "
+                   f"{', '.join(f'{m:.1f}' for m in metres)} | {statistics.mean(metres):.1f} |")
+    return "\n".join(out) + "\n"
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    alphas = sorted({r["alpha"] for r in rows})
+    x = {a: k for k, a in enumerate(alphas)}  # alpha spans 0 to 10: even spacing, labelled
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
+    for key, colour, label in (("success", "C0", "all"), ("success_left", "C2", "left commands"),
+                               ("success_straight", "C1", "straight commands")):
+        for r in rows:
+            left.plot(x[r["alpha"]], 100 * r[key], "o", color=colour, alpha=0.35, ms=4)
+        left.plot(range(len(alphas)), [100 * statistics.mean(r[key] for r in rows if r["alpha"] == a) for a in alphas],
+                  "-", color=colour, label=label)
+    for r in rows:
+        right.plot(x[r["alpha"]], r["m_per_disengagement"], "o", color="C0", alpha=0.35, ms=4)
+    right.plot(range(len(alphas)), [statistics.mean(r["m_per_disengagement"] for r in rows if r["alpha"] == a)
+                                    for a in alphas], "-", color="C0")
+    for ax in (left, right):
+        ax.set_xticks(range(len(alphas)), [f"{a:g}" for a in alphas])
+        ax.set_xlabel("alpha (weight of the goal term of eq. 2)")
+    left.set(ylabel="junctions taken as commanded (%)", ylim=(0, 102), title="route")
+    left.legend(fontsize=8)
+    right.set(ylabel="m per disengagement (exact monitor)", title="safety", ylim=(0, None))
+    fig.suptitle("LaND at junctions (dots: seeds)")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    torch.set_num_threads(args.threads)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not args.plot:
+        for seed in args.seeds:
+            model = load(Path("runs") / args.monitor_root / f"exact_s{seed}" / "model.safetensors", "land")[0]
+            for alpha in args.alphas:
+                path = out / f"s{seed}_alpha{alpha:g}.json"
+                if not path.exists():
+                    scene = args.first_scene + algorithm1.SEED_STRIDE * seed
+                    result = drive(model, scene, alpha, args.goal_left, args.km, args.num_samples)
+                    path.write_text(json.dumps({"seed": seed, **result}))
+    rows = [json.loads(p.read_text()) for p in sorted(out.glob("s*_alpha*.json"))]
+    if not rows:
+        print("error: no finished drive to summarise", file=sys.stderr)
+        return 1
+    (out / "summary.json").write_text(json.dumps(rows, indent=1))
+    (out / "table.md").write_text(table(rows))
+    plot(rows, Path(args.figure))
+    print(table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
