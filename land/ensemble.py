@@ -15,9 +15,11 @@ Calibration: reliability() and ece() of predicted probabilities against what hap
 import numpy as np
 import torch
 
+from .dataset import Frames
 from .model import DisengagementModel, load
 from .planner import FastRollout, Planner, PlannerConfig
 from .spec import STEP_M
+from .windows import Windows
 
 
 def load_members(paths) -> list[DisengagementModel]:
@@ -115,6 +117,21 @@ def asks_offline(score: np.ndarray, failed: np.ndarray, threshold: float, takeov
         else:
             t += 1
     return requests, avoided
+
+
+@torch.no_grad()
+def window_predictions(models: list[DisengagementModel], frames: Frames, batch: int = 256):
+    """Each model's P(disengaged within H) on every window of `frames` whose H actions were all driven
+    (no padding), and what happened: (probabilities (K, W), labels (W,))."""
+    horizon = models[0].config.horizon
+    w = Windows.of(frames, horizon)
+    starts = w.starts[w.starts + horizon <= w.stretch_end[w.starts]]
+    label = w.ended[starts] & (starts + horizon >= w.stretch_end[starts])  # the disengagement is inside
+    actions = torch.from_numpy(frames.turn[starts[:, None] + np.arange(horizon)].astype(np.float32))
+    probs = [torch.cat([torch.sigmoid(m(torch.from_numpy(frames.image[starts[s:s + batch]]),
+                                        actions[s:s + batch]))[:, -1] for s in range(0, len(starts), batch)]).numpy()
+             for m in models]
+    return np.stack(probs), label.astype(float)
 
 
 def reliability(prob: np.ndarray, label: np.ndarray, bins: int = 10) -> dict:

@@ -35,14 +35,13 @@ import torch  # noqa: E402
 import algorithm1  # noqa: E402
 import evaluate  # noqa: E402
 import train  # noqa: E402
+from land import ensemble as E  # noqa: E402
 from land.dataset import load  # noqa: E402
 from land.drive import run  # noqa: E402
-from land.ensemble import EnsemblePlanner, StopAndAsk, asks_offline, ece, load_members, reliability  # noqa: E402
 from land.metrics import auroc  # noqa: E402
 from land.planner import PlannerConfig  # noqa: E402
 from land.recorder import Recorder  # noqa: E402
 from land.robot import SimRobot  # noqa: E402
-from land.windows import Windows  # noqa: E402
 from sim2d import ScriptedPolicy  # noqa: E402
 from tools.monitor_study import FIRST_SCENES  # noqa: E402
 
@@ -55,8 +54,8 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds of study 1's exact-monitor runs")
     p.add_argument("--members", type=int, default=3, help="K, models in the ensemble")
-    p.add_argument("--steps", type=int, default=3000, help="training steps of the added members (as study 1)")
-    p.add_argument("--km", type=float, default=1.0, help="km of test sidewalks per drive (as study 1)")
+    p.add_argument("--steps", type=int, default=2000, help="training steps of the added members (as study 1)")
+    p.add_argument("--km", type=float, default=0.6, help="km of test sidewalks per drive (as study 1)")
     p.add_argument("--num-samples", type=int, default=1024, help="planner samples N")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--monitor-root", default="beyond/monitor", help="study 1's data/ROOT and runs/ROOT")
@@ -84,9 +83,9 @@ def drive(members, seed: int, args, disagreement=0.0, threshold=float("inf"), re
     """One drive of the seed's test sidewalks: distance per disengagement, requests, the step log."""
     test = evaluate.TEST_SEED_BASE + algorithm1.SEED_STRIDE * seed
     robot = SimRobot(seed=test)
-    planner = EnsemblePlanner(members, PlannerConfig(num_samples=args.num_samples, disagreement=disagreement,
+    planner = E.EnsemblePlanner(members, PlannerConfig(num_samples=args.num_samples, disagreement=disagreement,
                                                      seed=test))
-    policy = StopAndAsk(planner, ScriptedPolicy(robot.env), threshold, TAKEOVER_M)
+    policy = E.StopAndAsk(planner, ScriptedPolicy(robot.env), threshold, TAKEOVER_M)
     recorder = Recorder(record) if record is not None else None
     log, status = run(robot, policy, args.km * 1000, recorder, f"ensemble s{seed} lambda={disagreement:g} "
                                                                 f"ask>{threshold:.3g}")
@@ -100,25 +99,13 @@ def drive(members, seed: int, args, disagreement=0.0, threshold=float("inf"), re
             "log": {k: np.asarray(v).tolist() for k, v in policy.log.items()}}
 
 
-@torch.no_grad()
 def calibration(members, dataset: Path) -> dict:
     """P(disengaged within H) on every window of the recorded test drive whose H actions are all real."""
-    frames = load([str(dataset)])
-    horizon = members[0].config.horizon
-    w = Windows.of(frames, horizon)
-    starts = w.starts[w.starts + horizon <= w.stretch_end[w.starts]]
-    label = (w.ended[starts] & (starts + horizon >= w.stretch_end[starts])).astype(float)
-    actions = torch.from_numpy(frames.turn[starts[:, None] + np.arange(horizon)].astype(np.float32))
-    probs = []
-    for m in members:
-        out = [torch.sigmoid(m(torch.from_numpy(frames.image[starts[s:s + 256]]), actions[s:s + 256]))[:, -1]
-               for s in range(0, len(starts), 256)]
-        probs.append(torch.cat(out).numpy())
-    probs = np.stack(probs)
-    result = {"windows": len(starts), "base_rate": float(label.mean())}
+    probs, label = E.window_predictions(members, load([str(dataset)]))
+    result = {"windows": len(label), "base_rate": float(label.mean())}
     for name, p in (("member0", probs[0]), ("ensemble", probs.mean(0))):
-        r = reliability(p, label)
-        result[name] = {"ece": ece(p, label), "auroc": auroc(p, label), "mean_p": float(p.mean()),
+        r = E.reliability(p, label)
+        result[name] = {"ece": E.ece(p, label), "auroc": auroc(p, label), "mean_p": float(p.mean()),
                         **{k: v.tolist() for k, v in r.items()}}
     result["spread_auroc"] = auroc(probs.std(0), label)  # does disagreement alone flag the failures?
     return result
@@ -132,7 +119,7 @@ def offline_curve(plain: dict, takeover_steps: int) -> dict:
         s = np.asarray(plain["log"][score])
         rows = []
         for q in (50, 70, 80, 85, 90, 93, 95, 97, 98, 99, 99.5):
-            req, avoided = asks_offline(s, failed, float(np.percentile(s, q)), takeover_steps)
+            req, avoided = E.asks_offline(s, failed, float(np.percentile(s, q)), takeover_steps)
             rows.append((req / (steps * 0.005), avoided / max(failed.sum(), 1)))  # 200 steps per 100 m
         out[score] = rows
     # Asking at random covers takeover_steps steps a request: that share of the failures, on average.
@@ -205,7 +192,7 @@ def main(argv=None) -> int:
         path = out / f"s{seed}.json"
         if args.plot or path.exists():
             continue
-        members = load_members(members_of(seed, args))
+        members = E.load_members(members_of(seed, args))
         recorded = Path("data") / args.root / f"s{seed}_test"
         if recorded.exists():
             raise SystemExit(f"{recorded} exists from an unfinished run: remove it to drive again")

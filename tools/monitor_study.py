@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 import algorithm1  # noqa: E402
@@ -30,8 +31,12 @@ import collect  # noqa: E402
 import evaluate  # noqa: E402
 import train  # noqa: E402
 from land.dataset import load  # noqa: E402
+from land.ensemble import ece, window_predictions  # noqa: E402
+from land.metrics import auroc  # noqa: E402
+from land.model import load as load_model  # noqa: E402
 from land.model import read_metadata  # noqa: E402
 from land.spec import REASON_NAMES  # noqa: E402
+from tools import ranking  # noqa: E402
 
 # One habit at a time, around the exact monitor: {name: (habit, value)}.
 SETTINGS = {"exact": ("exact", 0.0),
@@ -48,12 +53,16 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds (0-9, as algorithm1.py --seed)")
     p.add_argument("--only", nargs="+", choices=list(SETTINGS), help="only these settings (default: all)")
-    p.add_argument("--random-km", type=float, default=2.0, help="km of random-policy data per run")
-    p.add_argument("--straight-km", type=float, default=1.0, help="km of straight-ahead data per run")
-    p.add_argument("--steps", type=int, default=3000, help="training steps (batch 32)")
-    p.add_argument("--eval-km", type=float, default=1.0, help="km of test sidewalks per model")
+    p.add_argument("--random-km", type=float, default=1.5, help="km of random-policy data per run")
+    p.add_argument("--straight-km", type=float, default=0.5, help="km of straight-ahead data per run")
+    p.add_argument("--steps", type=int, default=2000, help="training steps (batch 32)")
+    p.add_argument("--eval-km", type=float, default=0.6, help="km of test sidewalks per model")
     p.add_argument("--num-samples", type=int, default=1024, help="planner samples N at evaluation")
     p.add_argument("--threads", type=int, default=1, help="torch threads (1 on a shared 2-core machine)")
+    p.add_argument("--truth-km", type=float, default=0.5,
+                   help="km of random driving on test sidewalks, exact monitor: the truth the models are scored on")
+    p.add_argument("--probe", default="runs/beyond/ranking_probe.npz",
+                   help="tools/ranking.py's probe of candidates and their truth (built there if missing)")
     p.add_argument("--root", default="beyond/monitor", help="data/ROOT, runs/ROOT, results/ROOT")
     p.add_argument("--plot", action="store_true", help="only summarise what the runs wrote")
     p.add_argument("--figure", default="docs/img/monitor_study.png", help="the figure")
@@ -84,6 +93,35 @@ def run_one(setting: str, seed: int, args) -> None:
     algorithm1.step("evaluate", evaluate.main, ["--sim", "--policy", *policies, "--km", str(args.eval_km),
                                                 "--num-samples", str(args.num_samples), "--seed", test,
                                                 "--out", str(results), "--overwrite"], results / "results.json", False)
+    scored = results / "truth.json"
+    if not scored.exists():
+        scored.write_text(json.dumps(score(model, truth_set(seed, args), probe_of(args))))
+
+
+def truth_set(seed: int, args) -> Path:
+    """Random driving on test sidewalks (not those evaluate.py drives) labelled by the exact monitor."""
+    out = Path("data") / "beyond" / f"truth_test_s{seed}"
+    first = evaluate.TEST_SEED_BASE + algorithm1.SEED_STRIDE * seed + 500
+    algorithm1.step("collect", collect.main, ["--sim", "--policy", "random", "--km", str(args.truth_km),
+                                              "--seed", str(first), "--out", str(out)], out, False)
+    return out
+
+
+def score(model_path: Path, truth: Path, probe: dict) -> dict:
+    """A model against the simulator's truth: on the truth set, AUROC and ECE of P(disengaged within H);
+    on tools/ranking.py's probe, how it ranks the planner's candidates."""
+    model = load_model(model_path, "land")[0]
+    probs, label = window_predictions([model], load([str(truth)]))
+    return {"truth_auroc": auroc(probs[0], label), "truth_ece": ece(probs[0], label),
+            **ranking.score(model, probe)}
+
+
+def probe_of(args) -> dict:
+    path = Path(args.probe)
+    if not path.exists():  # tools/ranking.py's defaults: 600 states, 64 candidates, scenes from 90000, H = 4
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, **ranking.probe(600, 64, 4, 90_000))
+    return dict(np.load(path))
 
 
 def labels_of(datasets: list[Path]) -> dict:
@@ -107,7 +145,8 @@ def summarise(args) -> list[dict]:
             land = results[0]
             straight = next((r for r in results if r["policy"] == "straight"), None)
             metrics = read_metadata(Path("runs") / args.root / name / "model.safetensors")["metrics"]
-            rows.append({"setting": setting, "habit": habit, "value": value, "seed": seed,
+            truth = json.loads((res.parent / "truth.json").read_text()) if (res.parent / "truth.json").exists() else {}
+            rows.append({"setting": setting, "habit": habit, "value": value, "seed": seed, **truth,
                          "land_m": land["average_m"], "land_disengagements": land["disengagements"],
                          "land_km": land["distance_m"] / 1000, "land_reasons": land["reasons"],
                          "straight_m": straight["average_m"] if straight else None,
@@ -116,23 +155,33 @@ def summarise(args) -> list[dict]:
     return rows
 
 
+def mean(rows: list[dict], key: str) -> float:
+    values = [r[key] for r in rows if r.get(key) is not None]
+    return statistics.mean(values) if values else float("nan")
+
+
 def table(rows: list[dict]) -> str:
-    out = ["| setting | LaND m per disengagement, per seed (exact monitor at test) | mean | labels in the data "
-           "(per km) | holdout AUROC |", "|---|---|---:|---:|---:|"]
+    out = ["| setting | LaND m per disengagement, per seed (exact monitor at test) | mean | labels per km in the data "
+           "| holdout AUROC (the monitor's labels) | AUROC against the truth | within-state AUROC | pick fails |",
+           "|---|---|---:|---:|---:|---:|---:|---:|"]
     for setting in SETTINGS:
         mine = [r for r in rows if r["setting"] == setting]
         if not mine:
             continue
-        metres = [r["land_m"] for r in mine if r["land_m"] is not None]
         per_km = statistics.mean(r["labels"]["disengagements"] / r["labels"]["km"] for r in mine)
-        auc = statistics.mean(r["holdout_auroc"] for r in mine if r["holdout_auroc"] is not None)
-        out.append(f"| {setting} | {', '.join(f'{m:.1f}' for m in metres)} | {statistics.mean(metres):.1f} | "
-                   f"{per_km:.0f} | {auc:.3f} |")
+        metres = ", ".join(f"{r['land_m']:.1f}" if r["land_m"] is not None else "none" for r in mine)
+        out.append(f"| {setting} | {metres} | {mean(mine, 'land_m'):.1f} | "
+                   f"{per_km:.0f} | {mean(mine, 'holdout_auroc'):.3f} | {mean(mine, 'truth_auroc'):.3f} | "
+                   f"{mean(mine, 'within_state_auroc'):.3f} | {mean(mine, 'pick_fails'):.3f} |")
     straight = [r["straight_m"] for r in rows if r["straight_m"] is not None]
     if straight:
         out.append(f"| straight ahead (no learning) | {', '.join(f'{m:.1f}' for m in straight)} | "
-                   f"{statistics.mean(straight):.1f} | | |")
+                   f"{statistics.mean(straight):.1f} | | | | | |")
     return "\n".join(out) + "\n"
+
+
+PANELS = (("land_m", "m per disengagement\n(exact monitor at test)"), ("truth_auroc", "AUROC against the truth\n"
+           "(test sidewalks)"), ("pick_fails", "pick fails (ranking probe):\ncheapest candidate fails"))
 
 
 def plot(rows: list[dict], path: Path) -> None:
@@ -141,25 +190,31 @@ def plot(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 4, figsize=(14, 3.6), sharey=True, layout="constrained")
-    exact = [r for r in rows if r["habit"] == "exact"]
+    fig, axes = plt.subplots(len(PANELS), len(HABITS), figsize=(14, 9), sharey="row", layout="constrained")
     straight = [r["straight_m"] for r in rows if r["straight_m"] is not None]
-    for ax, (habit, label) in zip(axes, HABITS.items()):
-        mine = exact + [r for r in rows if r["habit"] == habit]
-        for r in mine:
-            ax.plot(0.0 if r["habit"] == "exact" else r["value"], r["land_m"], "o", color="C0", alpha=0.5, ms=4)
-        values = sorted({0.0 if r["habit"] == "exact" else r["value"] for r in mine})
-        means = [statistics.mean(r["land_m"] for r in mine if (0.0 if r["habit"] == "exact" else r["value"]) == v)
-                 for v in values]
-        ax.plot(values, means, "-", color="C0", label="LaND (mean of seeds)")
-        if straight:
-            ax.axhline(statistics.mean(straight), color="grey", ls=":", label="straight ahead")
-        ax.set(xlabel=label, title=habit)
-    axes[0].set_ylabel("m per disengagement, exact monitor at test")
-    axes[0].legend(fontsize=8)
-    fig.suptitle("LaND trained on data labelled by an imperfect monitor (dots: seeds)")
+
+    def x_of(r):
+        return 0.0 if r["habit"] == "exact" else r["value"]
+
+    for col, (habit, label) in enumerate(HABITS.items()):
+        mine = [r for r in rows if r["habit"] in ("exact", habit)]
+        values = sorted({x_of(r) for r in mine})
+        for row, (key, ylabel) in enumerate(PANELS):
+            ax = axes[row, col]
+            ax.plot([x_of(r) for r in mine], [r.get(key, np.nan) for r in mine], "o", color="C0", alpha=0.45, ms=4)
+            ax.plot(values, [mean([r for r in mine if x_of(r) == v], key) for v in values], "-", color="C0",
+                    label="LaND, mean of seeds")
+            if key == "land_m" and straight:
+                ax.axhline(statistics.mean(straight), color="grey", ls=":", label="straight ahead")
+            if row == len(PANELS) - 1:
+                ax.set_xlabel(label)
+            if col == 0:
+                ax.set_ylabel(ylabel)
+        axes[0, col].set_title(habit)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle("LaND trained on data labelled by an imperfect monitor (dots: seeds; 0 = the exact monitor)")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
@@ -167,6 +222,9 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     torch.set_num_threads(args.threads)
     if not args.plot:
+        probe_of(args)
+        for seed in args.seeds:  # the shared pieces first, so that two processes may split the settings
+            truth_set(seed, args)
         for seed in args.seeds:
             for setting in args.only or SETTINGS:
                 run_one(setting, seed, args)
