@@ -48,6 +48,7 @@ class TrainConfig:
     encoder: str = "small_cnn"  # small_cnn (CPU) | mobilenet_v2 (the paper's, for GPUs)
     imagenet_weights: str | None = None  # local MobileNetV2 ImageNet .pth (cannot be downloaded here)
     horizon: int = 4  # H
+    action_features: str = "turn"  # land: turn (the paper's) | path (the turns and the path they imply)
     steps: int = 100_000  # paper: 100k (kendall: the VAE's steps)
     rl_steps: int = 20_000  # kendall: offline DDPG steps (batch 256)
     batch_size: int = 32  # paper: 32
@@ -75,6 +76,8 @@ HELP = {
     "encoder": "small_cnn (CPU default) or mobilenet_v2 (the paper's, randomly initialised)",
     "imagenet_weights": "torchvision MobileNetV2 ImageNet weights file, if you have one",
     "horizon": "planning horizon H of the model (paper: 4)",
+    "action_features": "land: what the action embedding reads per step: turn (the heading change, the paper's) or "
+                       "path (also the heading and position it implies by the paper's path model, land/model.py)",
     "steps": "optimiser steps (paper: 100000); for kendall, the VAE's",
     "rl_steps": "kendall only: offline DDPG steps on the latent states",
     "batch_size": "minibatch size (paper: 32), half with a disengagement",
@@ -130,6 +133,8 @@ def parse_args(argv=None) -> TrainConfig:
         p.error(f"--device must be auto, cpu, cuda or cuda:N, not {args.device}")
     if args.precision not in ("auto", "fp32", "bf16"):
         p.error(f"--precision must be auto, fp32 or bf16, not {args.precision}")
+    if args.action_features not in M.ACTION_FEATURES:
+        p.error(f"--action-features must be one of {', '.join(M.ACTION_FEATURES)}, not {args.action_features}")
     if args.pretrained and (args.encoder != "mobilenet_v2" or args.imagenet_weights):
         p.error("--pretrained needs --encoder mobilenet_v2, and no --imagenet-weights (which gives the weights itself)")
     if args.stream_cache:
@@ -231,7 +236,8 @@ def build_model(cfg: TrainConfig, device):
     if cfg.init:  # verified: intact, finite, and fitting its metadata (land/model.py)
         model, meta = M.load(cfg.init, cfg.method, model_class=model_class)
         return model.train().to(device), M.ModelConfig(**meta["model_config"])
-    mcfg = M.ModelConfig(encoder=cfg.encoder, horizon=cfg.horizon, imagenet_weights=cfg.imagenet_weights)
+    mcfg = M.ModelConfig(encoder=cfg.encoder, horizon=cfg.horizon, imagenet_weights=cfg.imagenet_weights,
+                         action_features=cfg.action_features)
     return model_class(mcfg).to(device), mcfg
 
 

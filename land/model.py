@@ -18,7 +18,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from .spec import TURN_LIMIT
+from .spec import STEP_M, TURN_LIMIT
 
 SCHEMA = "land-checkpoint/1"
 
@@ -32,6 +32,7 @@ class ModelConfig:
     head: int = 32
     imagenet_weights: str | None = None  # local .pth of torchvision's MobileNetV2 ImageNet weights
     latent: int = 32  # the Kendall et al. baseline's VAE latent size
+    action_features: str = "turn"  # turn (the paper's: a / 0.5) | path (also the path it implies: path_features)
 
 
 class SmallCNN(nn.Module):
@@ -103,6 +104,27 @@ def to_input(images: torch.Tensor) -> torch.Tensor:
     return images.permute(0, 3, 1, 2).float().div_(255.0).sub_(0.5)
 
 
+ACTION_FEATURES = {"turn": 1, "path": 4}  # inputs per step of the action embedding
+
+
+def path_features(actions: torch.Tensor) -> torch.Tensor:
+    """Heading changes (B, H) -> per step (B, H, 4): the change a / 0.5 and the path it implies by the
+    original code's path model (yaw += turn; pos += 0.5 (cos yaw, sin yaw), reference.md): the heading
+    yaw_h, the lag behind straight ahead x_h - 0.5 (h + 1) and the lateral offset y_h, in metres.
+    The same information as the turns alone, in the form a disengagement depends on: at the quick
+    scale a model reads the actions only from these (docs/quick_experiments.md)."""
+    yaw = torch.cumsum(actions, 1)
+    ahead = STEP_M * torch.arange(1, actions.shape[1] + 1, dtype=actions.dtype, device=actions.device)
+    x = STEP_M * torch.cumsum(torch.cos(yaw), 1) - ahead
+    y = STEP_M * torch.cumsum(torch.sin(yaw), 1)
+    return torch.stack([actions / TURN_LIMIT, yaw, x, y], -1)
+
+
+def action_inputs(actions: torch.Tensor, features: str) -> torch.Tensor:
+    """(B, H) heading changes -> (B, H, F), the action embedding's input."""
+    return path_features(actions) if features == "path" else (actions / TURN_LIMIT).unsqueeze(-1)  # a / 0.5
+
+
 class DisengagementModel(nn.Module):
     def __init__(self, config: ModelConfig = ModelConfig()):
         super().__init__()
@@ -114,7 +136,10 @@ class DisengagementModel(nn.Module):
             nn.Linear(128, 2 * config.lstm),
         )
         e = config.action_embedding
-        self.action_embedding = nn.Sequential(nn.Linear(1, e), nn.ReLU(inplace=True), nn.Linear(e, e),
+        if config.action_features not in ACTION_FEATURES:
+            raise ValueError(f"unknown action features '{config.action_features}' (turn | path)")
+        self.action_embedding = nn.Sequential(nn.Linear(ACTION_FEATURES[config.action_features], e),
+                                              nn.ReLU(inplace=True), nn.Linear(e, e),
                                               nn.ReLU(inplace=True))
         self.lstm = nn.LSTM(e, config.lstm, batch_first=True)
         self.output_head = nn.Sequential(nn.Linear(config.lstm, config.head), nn.ReLU(inplace=True),
@@ -132,7 +157,7 @@ class DisengagementModel(nn.Module):
         A state of batch 1 is broadcast over the B action sequences (the planner's N samples).
         """
         b = actions.shape[0]
-        x = self.action_embedding((actions / TURN_LIMIT).unsqueeze(-1))  # a / 0.5, as the original
+        x = self.action_embedding(action_inputs(actions, self.config.action_features))
         h0, c0 = h0.expand(b, -1).contiguous(), c0.expand(b, -1).contiguous()
         out, _ = self.lstm(x, (h0.unsqueeze(0), c0.unsqueeze(0)))
         return self.output_head(out).squeeze(-1)

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from . import kernels
-from .model import DisengagementModel
+from .model import ACTION_FEATURES, DisengagementModel, path_features
 from .spec import STEP_M, TURN_LIMIT
 
 
@@ -108,9 +108,13 @@ class FastRollout:
         w_hh = lstm.weight_hh_l0.detach()[order].t()
         bias = (lstm.bias_ih_l0 + lstm.bias_hh_l0).detach()[order]
         self.lstm_weight = torch.cat([w_ih, w_hh, bias[None]]).contiguous()  # (E + hidden + 1, 4 hidden)
-        # The action embedding Dense(1 -> E) ReLU Dense(E -> E) ReLU, and the head Dense(hidden -> 32) ReLU
-        # Dense(32 -> 1), as (weight^T, bias) pairs; the first layer's input is a scalar: a broadcast product.
-        self.embed1 = (embed[0].weight.detach()[:, 0].clone(), embed[0].bias.detach().clone())
+        # The action embedding Dense(F -> E) ReLU Dense(E -> E) ReLU, and the head Dense(hidden -> 32) ReLU
+        # Dense(32 -> 1), as (weight^T, bias) pairs; with the paper's input (F = 1, the scaled turn) the first
+        # layer is a broadcast product, and the kernels take it; with path features (F = 4) PyTorch does.
+        self.features = model.config.action_features
+        w1 = embed[0].weight.detach()
+        self.embed1 = (w1[:, 0].clone() if ACTION_FEATURES[self.features] == 1 else w1.t().contiguous(),
+                       embed[0].bias.detach().clone())
         self.embed2 = (embed[2].weight.detach().t().contiguous(), embed[2].bias.detach().clone())
         self.head1 = (head[0].weight.detach().t().contiguous(), head[0].bias.detach().clone())
         self.head2 = (head[2].weight.detach().t().contiguous(), head[2].bias.detach().clone())
@@ -119,9 +123,10 @@ class FastRollout:
         # Which stages the kernels take (their accumulators are at most MAX_WIDTH wide), and the weights'
         # addresses for them, fixed for the life of these tensors.
         narrow = self.embedding <= kernels.MAX_WIDTH and len(self.head1[1]) <= kernels.MAX_WIDTH
-        self.whole = self.kernels is not None and "rollout" in fused and narrow and hidden <= MAX_HIDDEN
+        scalar = self.features == "turn"  # the kernels embed a scalar action
+        self.whole = self.kernels is not None and "rollout" in fused and narrow and hidden <= MAX_HIDDEN and scalar
         self.fused_embed = (self.kernels is not None and "embed" in fused and self.embedding <= kernels.MAX_WIDTH
-                            and not self.whole)
+                            and not self.whole and scalar)
         self.fused_cell = self.kernels is not None and "step" in fused and not self.whole
         self.fused_head = self.fused_cell and len(self.head1[1]) <= kernels.MAX_WIDTH
         self.fused = ("rollout",) if self.whole else tuple(
@@ -178,14 +183,20 @@ class FastRollout:
         return self.workspaces[key]
 
     def embed(self, scaled: torch.Tensor, w: dict) -> None:
-        """Scaled actions (H, rows) -> the action embedding, into x_k of every inputs row."""
+        """Scaled actions (H, rows), or path features (H, rows, 4) -> the action embedding, into x_k of
+        every inputs row."""
         e, inputs = self.embedding, w["inputs"]
         if self.fused_embed:
             horizon, rows = scaled.shape
             self.kernels.embed_actions(scaled.data_ptr(), scaled.stride(0), inputs.data_ptr(), horizon, rows,
                                        inputs.shape[-1], e, *self.embed_ptrs)
             return
-        torch.addcmul(self.embed1[1], scaled[..., None], self.embed1[0], out=w["embed1"]).relu_()
+        if scaled.dim() == 3:
+            torch.addmm(self.embed1[1], scaled.reshape(-1, scaled.shape[-1]), self.embed1[0],
+                        out=w["embed1"].view(-1, e)).relu_()
+            scaled = scaled[..., 0]  # (only its shape is read below)
+        else:
+            torch.addcmul(self.embed1[1], scaled[..., None], self.embed1[0], out=w["embed1"]).relu_()
         torch.addmm(self.embed2[1], w["embed1"].view(-1, e), self.embed2[0], out=w["embed2"])
         torch.clamp_min(w["embed2"].view(*scaled.shape, e), 0.0, out=inputs[: len(scaled), :, :e])
 
@@ -224,7 +235,10 @@ class FastRollout:
             return self.whole_rollout(h0, c0, actions.float().contiguous())
         e, hd = self.embedding, self.hidden
         n, horizon = actions.shape
-        scaled = (actions / TURN_LIMIT).t().contiguous()  # (H, N), step-major; a / 0.5 as the original
+        if self.features == "path":
+            scaled = path_features(actions).transpose(0, 1).contiguous()  # (H, N, 4), step-major
+        else:
+            scaled = (actions / TURN_LIMIT).t().contiguous()  # (H, N), step-major; a / 0.5 as the original
         logits = torch.empty(horizon, n)
         has_h0 = set()  # workspaces whose first input rows hold h0 (no step writes them)
         for s in range(0, n, chunk):
@@ -301,7 +315,8 @@ def choose(model: DisengagementModel, n: int, chunk: int) -> dict:
     rows = min(n, chunk)
     key = {"build": lib.build, "torch": torch.__version__, "threads": torch.get_num_threads(), "samples": n,
            "chunk": rows, "horizon": model.config.horizon, "hidden": model.lstm.hidden_size,
-           "embedding": model.action_embedding[0].out_features, "head": model.output_head[0].out_features}
+           "embedding": model.action_embedding[0].out_features,
+           "features": model.config.action_features, "head": model.output_head[0].out_features}
     record = kernels.read_choice(key) or _UNKEPT.get(str(key))
     if record is not None and set(record["fused"]) <= set(STAGES):
         return {**record, "measured": False}
