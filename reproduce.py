@@ -14,14 +14,19 @@
 
 Writes results/NAME/: results.json, table1.md, table2.md, fig7.png, and the times. Every stage is
 one of the project's scripts, run in-process (its command line is printed); a stage whose output
-exists is skipped, so an interrupted run resumes.
+exists is skipped, so an interrupted run resumes. --jobs N runs independent stages (the methods'
+bootstrap chains, every seed and method's training, the evaluations, each seed's Table II) in N
+worker processes, each with cores / N of torch's threads.
 """
 
 import argparse
 import json
+import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +40,7 @@ PAPER_TABLE1 = {"bc": 13.4, "kendall": 2.0, "land": 87.5}  # m, real robot, 2.3 
 PAPER_TABLE2 = (101.2, 218.3)  # m, LaND before and after finetuning, 1.3 km
 TABLE2_SEED = 200_000  # "new sidewalk": test scenes not used by Table I
 NAMES = {"land": "LaND (ours)", "bc": "Behavioural cloning", "kendall": "Kendall et al."}
+SCRIPTS = {"collect": collect, "train": train, "evaluate": evaluate}  # a stage's name is its script's
 
 
 @dataclass
@@ -81,21 +87,50 @@ def evaluate_argv(policies: list[str], km: float, seed: int, out: Path, s: Scale
             str(s.num_samples), "--out", str(out), "--overwrite"]
 
 
-def collect_data(s: Scale, data: Path, runs: Path, fresh: bool) -> list[str]:
+def run_chain(chain: list[tuple], fresh: bool) -> None:
+    """Stages (name, argv, output) one after another, in this process."""
+    for name, argv, output in chain:
+        step(name, SCRIPTS[name].main, argv, output, fresh)
+
+
+def use_share_of_cores(jobs: int) -> None:
+    import torch
+
+    torch.set_num_threads(max(1, (os.cpu_count() or 1) // jobs))
+
+
+def run_chains(chains: list[list[tuple]], fresh: bool, jobs: int) -> None:
+    """Independent chains of stages: in order in this process (jobs 1), or in `jobs` worker processes."""
+    if jobs == 1 or len(chains) == 1:
+        for chain in chains:
+            run_chain(chain, fresh)
+        return
+    with ProcessPoolExecutor(min(jobs, len(chains)), mp_context=get_context("spawn"),
+                             initializer=use_share_of_cores, initargs=(jobs,)) as pool:
+        futures = [pool.submit(run_chain, chain, fresh) for chain in chains]
+        try:
+            for f in futures:
+                f.result()  # a failed stage's SystemExit comes back here
+        except BaseException:
+            pool.shutdown(cancel_futures=True)  # the chains running finish; none starts
+            raise
+
+
+def collect_data(s: Scale, data: Path, runs: Path, fresh: bool, jobs: int = 1) -> list[str]:
     """Step 1: the shared dataset."""
     bootstrap = data / "random"
     step("collect", collect.main, ["--sim", "--policy", "random", "--km", str(s.random_km), "--seed", "1000",
                                    "--out", str(bootstrap)], bootstrap, fresh)
-    datasets = [str(bootstrap)]
-    for k, (method, km) in enumerate(s.collect_km.items()):
+    chains, datasets = [], [str(bootstrap)]
+    for k, (method, km) in enumerate(s.collect_km.items()):  # each method: train on the bootstrap, collect
         model = runs / f"bootstrap_{method}"
-        step("train", train.main, train_argv(method, [str(bootstrap)], model, s, seed=0),
-             model / "model.safetensors", fresh)
         out = data / f"by_{method}"
-        step("collect", collect.main, ["--sim", "--policy", method, "--checkpoint", str(model / "model.safetensors"),
-                                       "--km", str(km), "--seed", str(30_000 + 10_000 * k), "--num-samples",
-                                       str(s.num_samples), "--out", str(out)], out, fresh)
+        chains.append([("train", train_argv(method, [str(bootstrap)], model, s, seed=0), model / "model.safetensors"),
+                       ("collect", ["--sim", "--policy", method, "--checkpoint", str(model / "model.safetensors"),
+                                    "--km", str(km), "--seed", str(30_000 + 10_000 * k), "--num-samples",
+                                    str(s.num_samples), "--out", str(out)], out)])
         datasets.append(str(out))
+    run_chains(chains, fresh, jobs)
     return datasets
 
 
@@ -165,7 +200,11 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, help="training seeds (default: the scale's, 3 at the paper's)")
     p.add_argument("--name", help="output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     p.add_argument("--root", default=".", help="directory under which data/, runs/, results/ are written")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes for independent stages, each with "
+                   "cores / N torch threads (1: every stage in turn in this process)")
     args = p.parse_args(argv)
+    if args.jobs < 1:
+        p.error("--jobs must be >= 1")
     which = "tiny" if args.tiny else "quick" if args.quick else "paper"
     s = SCALES[which]
     if args.seeds is not None:
@@ -177,47 +216,52 @@ def main(argv=None) -> int:
     data, runs, out = root / "data" / name, root / "runs" / name, root / "results" / name
     start, times = time.monotonic(), {}
 
-    datasets = collect_data(s, data, runs, args.fresh)
+    datasets = collect_data(s, data, runs, args.fresh, args.jobs)
     times["data_min"] = (time.monotonic() - start) / 60
     results = {"scale": which, "settings": asdict(s), "datasets": datasets, "table1": {}, "table2": []}
-    for seed in range(s.seeds):
-        for method in ("land", "bc", "kendall"):
-            model = runs / f"{method}_seed{seed}"
-            step("train", train.main, train_argv(method, datasets, model, s, seed), model / "model.safetensors",
-                 args.fresh)
+    run_chains([[("train", train_argv(method, datasets, runs / f"{method}_seed{seed}", s, seed),
+                  runs / f"{method}_seed{seed}" / "model.safetensors")]
+                for seed in range(s.seeds) for method in ("land", "bc", "kendall")], args.fresh, args.jobs)
     times["training_min"] = (time.monotonic() - start) / 60 - times["data_min"]
 
     t = time.monotonic()
-    for seed in range(s.seeds):  # Table I, Fig. 7
+    chains = []  # Table I, Fig. 7: each seed's three models; then straight ahead, issue 3's reference
+    for seed in range(s.seeds):
         policies = [f"{m}={runs / f'{m}_seed{seed}' / 'model.safetensors'}" for m in ("land", "bc", "kendall")]
         where = out / f"table1_seed{seed}"
-        step("evaluate", evaluate.main, evaluate_argv(policies, s.table1_km, evaluate.TEST_SEED_BASE, where, s),
-             where / "results.json", args.fresh)
-        for method, r in zip(("land", "bc", "kendall"), json.loads((where / "results.json").read_text())):
+        chains.append([("evaluate", evaluate_argv(policies, s.table1_km, evaluate.TEST_SEED_BASE, where, s),
+                        where / "results.json")])
+    straight = out / "table1_straight"  # one run: the policy has nothing to train
+    chains.append([("evaluate", evaluate_argv(["straight"], s.table1_km, evaluate.TEST_SEED_BASE, straight, s),
+                    straight / "results.json")])
+    run_chains(chains, args.fresh, args.jobs)
+    for seed in range(s.seeds):
+        for method, r in zip(("land", "bc", "kendall"),
+                             json.loads((out / f"table1_seed{seed}" / "results.json").read_text())):
             results["table1"].setdefault(method, []).append(r)
-    where = out / "table1_straight"  # issue 3's reference: one run, the policy has nothing to train
-    step("evaluate", evaluate.main, evaluate_argv(["straight"], s.table1_km, evaluate.TEST_SEED_BASE, where, s),
-         where / "results.json", args.fresh)
-    [results["straight"]] = json.loads((where / "results.json").read_text())
+    [results["straight"]] = json.loads((straight / "results.json").read_text())
     times["table1_min"] = (time.monotonic() - t) / 60
 
     t = time.monotonic()
-    for seed in range(s.seeds):  # Table II
+    chains = []  # Table II, each seed: drive and record, finetune, drive again
+    for seed in range(s.seeds):
         land = runs / f"land_seed{seed}" / "model.safetensors"
         recorded = data / f"table2_seed{seed}"
-        step("collect", collect.main, ["--sim", "--policy", "land", "--checkpoint", str(land), "--km",
-                                       str(s.table2_km), "--seed", str(TABLE2_SEED), "--num-samples",
-                                       str(s.num_samples), "--out", str(recorded)], recorded, args.fresh)
         tuned = runs / f"land_seed{seed}_finetuned"
+        where = out / f"table2_seed{seed}"
         # Alg. 1 aggregates: finetune on everything so far plus the new run. (On the new run alone, its
         # few disengagements fill half of every batch and the model overfits them: README, Table II.)
-        step("train", train.main, train_argv("land", datasets + [str(recorded)], tuned, s, seed, init=land,
-                                             steps=s.finetune_steps), tuned / "model.safetensors", args.fresh)
-        where = out / f"table2_seed{seed}"
-        step("evaluate", evaluate.main, evaluate_argv([f"land={tuned / 'model.safetensors'}"], s.table2_km,
-                                                      TABLE2_SEED, where, s), where / "results.json", args.fresh)
-        [before] = evaluate.from_datasets([str(recorded)])
-        [after] = json.loads((where / "results.json").read_text())
+        chains.append([("collect", ["--sim", "--policy", "land", "--checkpoint", str(land), "--km", str(s.table2_km),
+                                    "--seed", str(TABLE2_SEED), "--num-samples", str(s.num_samples),
+                                    "--out", str(recorded)], recorded),
+                       ("train", train_argv("land", datasets + [str(recorded)], tuned, s, seed, init=land,
+                                            steps=s.finetune_steps), tuned / "model.safetensors"),
+                       ("evaluate", evaluate_argv([f"land={tuned / 'model.safetensors'}"], s.table2_km, TABLE2_SEED,
+                                                  where, s), where / "results.json")])
+    run_chains(chains, args.fresh, args.jobs)
+    for seed in range(s.seeds):
+        [before] = evaluate.from_datasets([str(data / f"table2_seed{seed}")])
+        [after] = json.loads((out / f"table2_seed{seed}" / "results.json").read_text())
         results["table2"].append({"before": before, "after": after})
     times["table2_min"] = (time.monotonic() - t) / 60
     times["total_min"] = (time.monotonic() - start) / 60
