@@ -110,8 +110,9 @@ def raw_copy(root: Path, column, cache: Path) -> np.memmap:
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
         for old in path.parent.glob(f"{root.name}-{place}-*.npy"):
-            old.unlink()
-        partial = path.with_name(path.name + ".partial")
+            if old != path:  # another process (a launcher's other ranks) may have just made this one
+                old.unlink(missing_ok=True)
+        partial = path.with_name(f"{path.name}.{os.getpid()}.partial")  # each process its own
         out = np.lib.format.open_memmap(partial, "w+", np.uint8, shape)
         source = DiskImages([column])
         for s in range(0, len(column), 1024):  # a block at a time: memory stays flat
