@@ -127,11 +127,11 @@ def test_the_study_runs_each_setting_through_collect_train_and_evaluate(tmp_path
 
     monkeypatch.chdir(tmp_path)
     np.savez("probe.npz", **ranking.probe(12, 8, 4, 90_000))
-    assert monitor_study.main(["--seeds", "0", "--only", "exact", "delay=1", "--random-km", "0.1", "--straight-km",
+    assert monitor_study.main(["--seeds", "0", "--only", "exact", "delay=2", "--random-km", "0.1", "--straight-km",
                                "0.05", "--steps", "30", "--eval-km", "0.05", "--truth-km", "0.05", "--num-samples",
                                "32", "--probe", "probe.npz", "--figure", "fig.png"]) == 0
     rows = json.loads((tmp_path / "results/beyond/monitor/summary.json").read_text())
-    assert [r["setting"] for r in rows] == ["exact", "delay=1"] and rows[0]["straight_m"] is not None
+    assert [r["setting"] for r in rows] == ["exact", "delay=2"] and rows[0]["straight_m"] is not None
     for r in rows:
         assert r["labels"]["km"] == pytest.approx(0.15) and 0 <= r["truth_auroc"] <= 1 and 0 <= r["pick_fails"] <= 1
     assert (tmp_path / "fig.png").stat().st_size > 10_000

@@ -54,7 +54,7 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds of study 1's exact-monitor runs")
     p.add_argument("--members", type=int, default=3, help="K, models in the ensemble")
-    p.add_argument("--steps", type=int, default=2000, help="training steps of the added members (as study 1)")
+    p.add_argument("--steps", type=int, default=1500, help="training steps of the added members (as study 1)")
     p.add_argument("--km", type=float, default=0.6, help="km of test sidewalks per drive (as study 1)")
     p.add_argument("--num-samples", type=int, default=1024, help="planner samples N")
     p.add_argument("--threads", type=int, default=1, help="torch threads")

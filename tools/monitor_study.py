@@ -38,12 +38,9 @@ from land.model import read_metadata  # noqa: E402
 from land.spec import REASON_NAMES  # noqa: E402
 from tools import ranking  # noqa: E402
 
-# One habit at a time, around the exact monitor: {name: (habit, value)}.
-SETTINGS = {"exact": ("exact", 0.0),
-            "delay=1": ("delay", 1.0), "delay=2": ("delay", 2.0),
-            "miss=0.3": ("miss", 0.3), "miss=0.6": ("miss", 0.6),
-            "false_alarms=2": ("false_alarms", 2.0), "false_alarms=5": ("false_alarms", 5.0),
-            "margin=0.2": ("margin", 0.2), "margin=-0.1": ("margin", -0.1)}
+# One habit at a time, one clear level each (both directions for the margin), around the exact monitor.
+SETTINGS = {"exact": ("exact", 0.0), "delay=2": ("delay", 2.0), "miss=0.5": ("miss", 0.5),
+            "false_alarms=5": ("false_alarms", 5.0), "margin=0.2": ("margin", 0.2), "margin=-0.1": ("margin", -0.1)}
 HABITS = {"delay": "reaction delay (m)", "miss": "probability of missing a failure",
           "false_alarms": "false alarms per 100 m", "margin": "margin (m): < 0 lenient, > 0 cautious"}
 FIRST_SCENES = {"random": 1_000, "straight": 20_000}  # algorithm1's bootstrap scenes
@@ -53,9 +50,9 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds (0-9, as algorithm1.py --seed)")
     p.add_argument("--only", nargs="+", choices=list(SETTINGS), help="only these settings (default: all)")
-    p.add_argument("--random-km", type=float, default=1.5, help="km of random-policy data per run")
+    p.add_argument("--random-km", type=float, default=1.0, help="km of random-policy data per run")
     p.add_argument("--straight-km", type=float, default=0.5, help="km of straight-ahead data per run")
-    p.add_argument("--steps", type=int, default=2000, help="training steps (batch 32)")
+    p.add_argument("--steps", type=int, default=1500, help="training steps (batch 32)")
     p.add_argument("--eval-km", type=float, default=0.6, help="km of test sidewalks per model")
     p.add_argument("--num-samples", type=int, default=1024, help="planner samples N at evaluation")
     p.add_argument("--threads", type=int, default=1, help="torch threads (1 on a shared 2-core machine)")
