@@ -59,7 +59,8 @@ def parse_args(argv=None):
     # Below 1 s between commits a commit's fixed cost (finalize, sync, swap) dominates.
     flags.check(p, args, {"km": flags.POSITIVE, "episodes": flags.at_least(1), "seed": flags.at_least(0),
                           "commit_every": (lambda v: 1 <= v < math.inf, "at least 1 second and finite"),
-                          **flags.PLANNER, "speed": flags.SPEED, **monitor.RULES})
+                          **flags.PLANNER, "speed": flags.SPEED,
+                          **{k: flags.between(*r) for k, r in monitor.RANGES.items()}})
     if args.robot and not monitor.config_of(args).exact:
         p.error("--monitor-* set the simulated monitor: on the robot the person is the monitor")
     return args

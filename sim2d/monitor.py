@@ -29,7 +29,6 @@ from dataclasses import dataclass, fields
 import numpy as np
 import pymunk
 
-from land import flags
 from land.spec import REASON_COLLISION, REASON_HUMAN, REASON_NONE, STEP_M
 
 from . import scene as S
@@ -142,8 +141,9 @@ class MonitoredEnv(SidewalkEnv):
 
 
 # --- command line (collect.py) -------------------------------------------------------------------
-RULES = {"monitor_delay": flags.between(0, NOTICED_AFTER_M), "monitor_miss": flags.between(0, 1, open_high=True),
-         "monitor_false_alarms": flags.between(0, 50), "monitor_margin": flags.between(-0.2, 0.5)}
+# each flag's range (low, high, high left out); collect.py checks them with land/flags.between
+RANGES = {"monitor_delay": (0, NOTICED_AFTER_M, False), "monitor_miss": (0, 1, True),
+          "monitor_false_alarms": (0, 50, False), "monitor_margin": (-0.2, 0.5, False)}
 
 
 def add_arguments(parser) -> None:
