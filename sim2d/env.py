@@ -139,19 +139,25 @@ class SidewalkEnv(gym.Env):
         self.engaged_distance = 0.0
         return self._image(), self._info(REASON_NONE, False)
 
-    def step(self, action):
-        turn = min(max(float(np.asarray(action).reshape(-1)[0]), -TURN_LIMIT), TURN_LIMIT)
-        reason, dt = REASON_NONE, 1.0 / SUBSTEPS
-        body = self.body
-        body.angular_velocity = turn
-        self.ground.window(body.position, body.angle)  # covers the next 0.5 m: it reaches 15 m ahead
+    def _drive(self, turn, verdict) -> int:
+        """Drive one 0.5 m step changing heading by `turn`, substep by substep, until `verdict()`
+        (called after each substep) names a failure; that reason, or REASON_NONE. The caller loads the
+        ground first (GroundMap.window)."""
+        body, dt = self.body, 1.0 / SUBSTEPS
+        body.angular_velocity = float(turn)
         for _ in range(SUBSTEPS):
             yaw_mid = body.angle + 0.5 * turn * dt  # constant curvature over the substep
             body.velocity = (STEP_M * math.cos(yaw_mid), STEP_M * math.sin(yaw_mid))
             self.space.step(dt)
-            reason = self._verdict()
+            reason = verdict()
             if reason != REASON_NONE:
-                break
+                return reason
+        return REASON_NONE
+
+    def step(self, action):
+        turn = min(max(float(np.asarray(action).reshape(-1)[0]), -TURN_LIMIT), TURN_LIMIT)
+        self.ground.window(self.body.position, self.body.angle)  # covers the next 0.5 m: it reaches 15 m ahead
+        reason = self._drive(turn, self._verdict)
         self.path_index = self.scene.nearest_index(self.body.position, self.path_index)
         self.odometry += STEP_M
         self.engaged_distance += STEP_M
@@ -169,20 +175,13 @@ class SidewalkEnv(gym.Env):
         pose, whether the monitor would have disengaged by each step (K, H). The robot is put back."""
         pose, body = self.pose, self.body
         out = np.zeros(actions.shape, bool)
-        dt = 1.0 / SUBSTEPS
+        truth = lambda: self._check(load_ground=False)  # noqa: E731 (the exact monitor, never a person's)
         for k, seq in enumerate(actions):
             self.place(pose[:2], pose[2])
             for h, turn in enumerate(seq):
                 self.ground.window(body.position, body.angle)
-                body.angular_velocity = float(turn)
-                for _ in range(SUBSTEPS):
-                    yaw_mid = body.angle + 0.5 * turn * dt
-                    body.velocity = (STEP_M * math.cos(yaw_mid), STEP_M * math.sin(yaw_mid))
-                    self.space.step(dt)
-                    if self._check(load_ground=False) != REASON_NONE:
-                        out[k, h:] = True
-                        break
-                if out[k, h]:
+                if self._drive(turn, truth) != REASON_NONE:
+                    out[k, h:] = True
                     break
         self.place(pose[:2], pose[2])
         return out

@@ -390,8 +390,8 @@ def top_down(ground: GroundMap, x: float, y: float, yaw: float, size_m: float = 
         crop[ob > 0] = tops[ob[ob > 0]]
     crop = np.ascontiguousarray(crop[::-1])  # north up
     img = cv2.resize(crop, (px, px), interpolation=cv2.INTER_NEAREST)
-    corners = S.Obstacle("robot", (x, y), (S.ROBOT_LENGTH, S.ROBOT_WIDTH), yaw, 0, 0, (0, 0, 0), (0, 0, 0), 0,
-                         True).polygon()
+    corners = S.Obstacle(kind="robot", center=(x, y), size=(S.ROBOT_LENGTH, S.ROBOT_WIDTH), angle=yaw, bottom=0,
+                         top=0, color=(0, 0, 0), color_top=(0, 0, 0), split=0, solid=True).polygon()
     to_px = world_to_top_down(x, y, size_m, px)
     cv2.fillPoly(img, [np.round(to_px(corners)).astype(np.int32)], (250, 80, 20))
     nose = to_px(np.array([[x, y], [x + 0.6 * np.cos(yaw), y + 0.6 * np.sin(yaw)]]))

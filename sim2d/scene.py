@@ -22,7 +22,6 @@ MIN_GAP = ROBOT_WIDTH + 0.40  # free sidewalk width every obstacle leaves
 
 # Ground materials, as drawn into the material raster; the monitor reads them.
 LAWN, SIDEWALK, DRIVEWAY, APRON, STRIP, CURB, STREET, MARKING = range(8)
-MATERIAL_NAMES = ("lawn", "sidewalk", "driveway", "apron", "strip", "curb", "street", "marking")
 
 
 @dataclass
@@ -270,16 +269,16 @@ def _lawn_side(scene: Scene, rng: np.random.Generator, curv: np.ndarray) -> list
         house_w = min(lot - 3, rng.uniform(7, 13))
         straight = _straight_enough(curv, i_lot, int(lot / 2 / PATH_DS), limit=0.12)
         house = Obstacle(
-            "house",
-            tuple(scene.xy[i_lot] + (edge + setback + 4.5) * scene.normal(i_lot)),
-            (house_w, 9.0),
-            float(scene.heading[i_lot]),
-            0.0,
-            rng.uniform(3.5, 7.0),
-            _paint(rng, rng.choice([[200, 190, 170], [170, 120, 100], [150, 160, 170], [220, 215, 205]]), 25),
-            _paint(rng, [90, 70, 70], 25),
-            2.8,
-            True,
+            kind="house",
+            center=tuple(scene.xy[i_lot] + (edge + setback + 4.5) * scene.normal(i_lot)),
+            size=(house_w, 9.0),
+            angle=float(scene.heading[i_lot]),
+            bottom=0.0,
+            top=rng.uniform(3.5, 7.0),
+            color=_paint(rng, rng.choice([[200, 190, 170], [170, 120, 100], [150, 160, 170], [220, 215, 205]]), 25),
+            color_top=_paint(rng, [90, 70, 70], 25),
+            split=2.8,
+            solid=True,
         )
         if _clear_of_path(scene, house, 4.0):
             scene.obstacles.append(house)
@@ -293,10 +292,11 @@ def _lawn_side(scene: Scene, rng: np.random.Generator, curv: np.ndarray) -> list
                     depth = rng.uniform(0.25, w - MIN_GAP)
                     c = min((i0 + i1) // 2, len(scene.xy) - 1)  # the last lot may run past the end
                     centre = scene.xy[c] + (edge - depth + 2.2) * scene.normal(c)
-                    car = Obstacle("car", tuple(centre), (4.4, 1.8), float(scene.heading[c] + np.pi / 2), 0.0,
-                                   1.5, _paint(rng, [30, 30, 30], 10), _paint(rng, rng.choice(
+                    car = Obstacle(kind="car", center=tuple(centre), size=(4.4, 1.8),
+                                   angle=float(scene.heading[c] + np.pi / 2), bottom=0.0, top=1.5,
+                                   color=_paint(rng, [30, 30, 30], 10), color_top=_paint(rng, rng.choice(
                                        [[180, 30, 30], [30, 60, 160], [200, 200, 205], [40, 40, 45]]), 30),
-                                   0.45, True)
+                                   split=0.45, solid=True)
                     scene.obstacles.append(car)
         s += lot
     # Hedges line parts of the lawn edge, never across a driveway.
@@ -312,8 +312,9 @@ def _lawn_side(scene: Scene, rng: np.random.Generator, curv: np.ndarray) -> list
             for j in range(i, min(i + run, len(scene.xy) - 1), 4):
                 if blocked[j] or abs(curv[j]) > 0.2:
                     continue
-                hedge = Obstacle("hedge", tuple(scene.xy[j] + offset * scene.normal(j)), (0.35, 0.0), 0.0,
-                                 0.0, height, colour, colour, height, True)
+                hedge = Obstacle(kind="hedge", center=tuple(scene.xy[j] + offset * scene.normal(j)), size=(0.35, 0.0),
+                                 angle=0.0, bottom=0.0, top=height, color=colour, color_top=colour, split=height,
+                                 solid=True)
                 if _clear_of_path(scene, hedge, 0.04):
                     scene.obstacles.append(hedge)
         i += run
@@ -321,12 +322,15 @@ def _lawn_side(scene: Scene, rng: np.random.Generator, curv: np.ndarray) -> list
     for _ in range(int(scene.length / 12)):
         j = int(rng.integers(len(scene.xy)))
         n = edge + rng.uniform(1.5, 5.0)
-        trunk = Obstacle("trunk", tuple(scene.xy[j] + n * scene.normal(j)), (rng.uniform(0.12, 0.25), 0.0), 0.0,
-                         0.0, 2.5, _paint(rng, [90, 65, 45], 15), _paint(rng, [90, 65, 45], 15), 2.5, True)
+        trunk = Obstacle(kind="trunk", center=tuple(scene.xy[j] + n * scene.normal(j)),
+                         size=(rng.uniform(0.12, 0.25), 0.0), angle=0.0, bottom=0.0, top=2.5,
+                         color=_paint(rng, [90, 65, 45], 15), color_top=_paint(rng, [90, 65, 45], 15), split=2.5,
+                         solid=True)
         if _clear_of_path(scene, trunk, 1.0) and not blocked[j]:
             scene.obstacles.append(trunk)
-            canopy = Obstacle("canopy", trunk.center, (rng.uniform(1.5, 3.0), 0.0), 0.0, 2.2, 5.5,
-                              _paint(rng, [45, 100, 40], 20), _paint(rng, [45, 100, 40], 20), 5.5, False)
+            canopy = Obstacle(kind="canopy", center=trunk.center, size=(rng.uniform(1.5, 3.0), 0.0), angle=0.0,
+                              bottom=2.2, top=5.5, color=_paint(rng, [45, 100, 40], 20),
+                              color_top=_paint(rng, [45, 100, 40], 20), split=5.5, solid=False)
             scene.obstacles.append(canopy)
     return spans
 
@@ -352,38 +356,43 @@ def _sidewalk_obstacles(scene: Scene, rng: np.random.Generator, spans, curv) -> 
         if kind == "bicycle":
             depth = rng.uniform(0.35, min(0.6, max_depth))
             n = side * (edge - depth + 0.25)
-            ob = Obstacle("bicycle", tuple(scene.xy[i] + n * scene.normal(i)), (1.7, 0.5),
-                          float(scene.heading[i] + rng.uniform(-0.15, 0.15)), 0.0, 1.0,
-                          _paint(rng, [40, 40, 45], 15), _paint(rng, rng.choice([[200, 40, 40], [40, 90, 200],
-                                                                                  [230, 200, 40]]), 30), 0.6, True)
+            ob = Obstacle(kind="bicycle", center=tuple(scene.xy[i] + n * scene.normal(i)), size=(1.7, 0.5),
+                          angle=float(scene.heading[i] + rng.uniform(-0.15, 0.15)), bottom=0.0, top=1.0,
+                          color=_paint(rng, [40, 40, 45], 15),
+                          color_top=_paint(rng, rng.choice([[200, 40, 40], [40, 90, 200], [230, 200, 40]]), 30),
+                          split=0.6, solid=True)
         elif kind == "bin":
             size = rng.uniform(0.5, 0.75)
             depth = rng.uniform(size * 0.6, min(size + 0.1, max_depth))
             n = side * (edge - depth + size / 2)
-            ob = Obstacle("bin", tuple(scene.xy[i] + n * scene.normal(i)), (size, size),
-                          float(scene.heading[i] + rng.uniform(-0.4, 0.4)), 0.0, rng.uniform(0.9, 1.15),
-                          _paint(rng, rng.choice([[30, 80, 40], [40, 40, 45], [30, 60, 150], [120, 120, 125]]), 20),
-                          _paint(rng, [35, 35, 40], 15), 0.85, True)
+            ob = Obstacle(kind="bin", center=tuple(scene.xy[i] + n * scene.normal(i)), size=(size, size),
+                          angle=float(scene.heading[i] + rng.uniform(-0.4, 0.4)), bottom=0.0,
+                          top=rng.uniform(0.9, 1.15),
+                          color=_paint(rng, rng.choice([[30, 80, 40], [40, 40, 45], [30, 60, 150], [120, 120, 125]]),
+                                       20),
+                          color_top=_paint(rng, [35, 35, 40], 15), split=0.85, solid=True)
         elif kind == "bush":
             r = rng.uniform(0.4, 0.9)
             depth = rng.uniform(0.3, min(r + 0.3, max_depth))
             n = side * (edge - depth + r)
-            ob = Obstacle("bush", tuple(scene.xy[i] + n * scene.normal(i)), (r, 0.0), 0.0, 0.0,
-                          rng.uniform(0.6, 1.3), _paint(rng, [40, 95, 35], 20), _paint(rng, [50, 110, 40], 20),
-                          1.3, True)
+            ob = Obstacle(kind="bush", center=tuple(scene.xy[i] + n * scene.normal(i)), size=(r, 0.0), angle=0.0,
+                          bottom=0.0, top=rng.uniform(0.6, 1.3), color=_paint(rng, [40, 95, 35], 20),
+                          color_top=_paint(rng, [50, 110, 40], 20), split=1.3, solid=True)
         elif kind == "foliage":  # branches hanging low over the sidewalk from the lawn side
             r = rng.uniform(0.6, 1.2)
             depth = rng.uniform(0.4, min(r + 0.3, max_depth))
             n = edge - depth + r
             low = rng.random() < 0.8
-            ob = Obstacle("foliage", tuple(scene.xy[i] + n * scene.normal(i)), (r, 0.0), 0.0,
-                          rng.uniform(0.1, 0.3) if low else rng.uniform(0.7, 1.0), rng.uniform(1.6, 2.4),
-                          _paint(rng, [55, 115, 45], 25), _paint(rng, [55, 115, 45], 25), 3.0, low)
+            ob = Obstacle(kind="foliage", center=tuple(scene.xy[i] + n * scene.normal(i)), size=(r, 0.0), angle=0.0,
+                          bottom=rng.uniform(0.1, 0.3) if low else rng.uniform(0.7, 1.0), top=rng.uniform(1.6, 2.4),
+                          color=_paint(rng, [55, 115, 45], 25), color_top=_paint(rng, [55, 115, 45], 25), split=3.0,
+                          solid=low)
         else:  # anywhere from the edge inwards, as long as the gap beside it stays
             r = rng.uniform(0.06, 0.15)
             n = side * (edge - rng.uniform(0.15, max(0.16, w - MIN_GAP - r)))
-            ob = Obstacle("pole", tuple(scene.xy[i] + n * scene.normal(i)), (r, 0.0), 0.0, 0.0, 3.5,
-                          _paint(rng, [110, 110, 115], 25), _paint(rng, [110, 110, 115], 25), 3.5, True)
+            ob = Obstacle(kind="pole", center=tuple(scene.xy[i] + n * scene.normal(i)), size=(r, 0.0), angle=0.0,
+                          bottom=0.0, top=3.5, color=_paint(rng, [110, 110, 115], 25),
+                          color_top=_paint(rng, [110, 110, 115], 25), split=3.5, solid=True)
         scene.obstacles.append(ob)
 
 
@@ -451,4 +460,5 @@ def straight(length: float = 40.0, width: float = 2.0, obstacles=(), driveways=(
 def box(kind: str, s: float, n: float, length: float, width: float, height: float = 1.0,
         color=(200, 30, 30)) -> Obstacle:
     """A solid box obstacle on a `straight` scene, centred at arc length s, lateral offset n."""
-    return Obstacle(kind, (s, n), (length, width), 0.0, 0.0, height, color, color, height, True)
+    return Obstacle(kind=kind, center=(s, n), size=(length, width), angle=0.0, bottom=0.0, top=height, color=color,
+                    color_top=color, split=height, solid=True)
