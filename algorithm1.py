@@ -42,8 +42,8 @@ class Scale:
 
 PAPER = Scale(random_km=6.0, straight_km=3.0, noisy_km=0.0, land_km=8.4, steps=6000, retrain_steps=3000, batch_size=64,
               eval_km=2.3, num_samples=8192)  # 17.4 km of data, as the paper's dataset
-QUICK = Scale(random_km=0.6, straight_km=0.3, noisy_km=0.0, land_km=0.3, steps=600, retrain_steps=300, batch_size=32,
-              eval_km=0.3, num_samples=1024)
+QUICK = Scale(random_km=10.0, straight_km=1.0, noisy_km=0.0, land_km=0.3, steps=4000, retrain_steps=500,
+              batch_size=32, eval_km=0.6, num_samples=1024)  # about 4 min on 2 cores: docs/quick_experiments.md
 
 
 def step(name: str, main, argv: list[str], output: Path, fresh: bool) -> None:

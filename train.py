@@ -48,7 +48,7 @@ class TrainConfig:
     encoder: str = "small_cnn"  # small_cnn (CPU) | mobilenet_v2 (the paper's, for GPUs)
     imagenet_weights: str | None = None  # local MobileNetV2 ImageNet .pth (cannot be downloaded here)
     horizon: int = 4  # H
-    action_features: str = "turn"  # land: turn (the paper's) | path (the turns and the path they imply)
+    action_features: str = "path"  # land: path (the turns and the path they imply; ours) | turn (the paper's)
     steps: int = 100_000  # paper: 100k (kendall: the VAE's steps)
     rl_steps: int = 20_000  # kendall: offline DDPG steps (batch 256)
     batch_size: int = 32  # paper: 32
@@ -76,8 +76,9 @@ HELP = {
     "encoder": "small_cnn (CPU default) or mobilenet_v2 (the paper's, randomly initialised)",
     "imagenet_weights": "torchvision MobileNetV2 ImageNet weights file, if you have one",
     "horizon": "planning horizon H of the model (paper: 4)",
-    "action_features": "land: what the action embedding reads per step: turn (the heading change, the paper's) or "
-                       "path (also the heading and position it implies by the paper's path model, land/model.py)",
+    "action_features": "land: what the action embedding reads per step: path (the heading change with the heading "
+                       "and position it implies by the paper's path model, land/model.py; our default, "
+                       "docs/quick_experiments.md) or turn (the heading change alone, the paper's)",
     "steps": "optimiser steps (paper: 100000); for kendall, the VAE's",
     "rl_steps": "kendall only: offline DDPG steps on the latent states",
     "batch_size": "minibatch size (paper: 32), half with a disengagement",
