@@ -1,11 +1,15 @@
-/* The planner's LSTM rollout (land/planner.py: FastRollout) apart from its gate matmuls, fused.
+/* The planner's LSTM rollout (land/planner.py: FastRollout), fused.
  *
  * PyTorch runs each elementwise op as its own pass over memory: an LSTM cell is six passes over the
  * gates, and at these sizes its eager sigmoid/tanh cost nearly as much as the matmul that feeds it.
- * Here the action embedding is one pass, and each LSTM step (the cell update, then the output head on
- * its h) another. The gate matmuls stay with PyTorch (MKL). Built and loaded by land/kernels.py; where
- * it cannot be built, the planner runs the same arithmetic in PyTorch ops.
+ * Two ways to fuse, between which the planner chooses by timing them on the machine it runs on:
+ * stage by stage (embed_actions, lstm_step: the action embedding is one pass, and each LSTM step, the
+ * cell update and then the output head on its h, another; the gate matmuls stay with PyTorch's MKL),
+ * or the whole rollout, gate matmuls included, in one call (lstm_rollout, at the end). Built and
+ * loaded by land/kernels.py; where it cannot be built, the planner runs the same arithmetic in
+ * PyTorch ops.
  *
+ * The stage kernels' layouts:
  * Layouts (row-major float32; "rows" are sampled action sequences, a chunk of N):
  *   inputs  (H + 1, rows, width = E + hidden + 1): row k is [x_k | h_(k-1) | 1], the input of step k's
  *           matmul with [W_ih; W_hh; b]
