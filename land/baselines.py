@@ -30,7 +30,7 @@ BC_MARGIN_M = 2.0  # frames this close to a disengagement are left out of behavi
 # --- behavioural cloning -----------------------------------------------------------------------
 def bc_keep(frames: Frames) -> np.ndarray:
     """Frames far enough from a disengagement to imitate: not within 2 m (before it, same stretch)."""
-    bounds = np.flatnonzero(np.r_[True, frames.stretch[1:] != frames.stretch[:-1], True])
+    bounds = frames.stretch_bounds()
     keep = np.ones(len(frames), bool)
     for a, b in zip(bounds[:-1], bounds[1:]):
         if frames.disengaged[b - 1]:

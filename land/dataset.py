@@ -326,6 +326,10 @@ class Frames:
     def __len__(self) -> int:
         return len(self.turn)
 
+    def stretch_bounds(self) -> np.ndarray:
+        """Where each stretch starts, then len(self): stretch k is the frames bounds[k]:bounds[k + 1]."""
+        return np.flatnonzero(np.r_[True, self.stretch[1:] != self.stretch[:-1], True])
+
 
 def _decode(pngs: list[bytes]) -> np.ndarray:
     """PNG bytes to (N, H, W, 3) RGB, in parallel."""
@@ -402,7 +406,7 @@ def stretches(frames: Frames) -> list[tuple[float, bool, int]]:
     from .spec import STEP_M
 
     out = []
-    bounds = np.flatnonzero(np.r_[True, frames.stretch[1:] != frames.stretch[:-1], True])
+    bounds = frames.stretch_bounds()
     for a, b in zip(bounds[:-1], bounds[1:]):
         ended = bool(frames.disengaged[b - 1])
         if frames.scene_seed[a] >= 0:

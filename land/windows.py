@@ -28,7 +28,7 @@ class Windows:
     @classmethod
     def of(cls, frames: Frames, horizon: int, subset: np.ndarray | None = None) -> "Windows":
         n = len(frames)
-        bounds = np.flatnonzero(np.r_[True, frames.stretch[1:] != frames.stretch[:-1], True])
+        bounds = frames.stretch_bounds()
         lengths = np.diff(bounds)
         stretch_end = np.repeat(bounds[1:], lengths)
         ended = np.repeat(frames.disengaged[bounds[1:] - 1], lengths)
