@@ -37,7 +37,7 @@ from land import model as M
 from land.dataset import DatasetError, load
 from land.metrics import auroc
 from land.streaming import load_lazy
-from land.windows import Windows, split_by_stretch
+from land.windows import Windows, eq1_loss, split_by_stretch
 
 
 @dataclass
@@ -225,7 +225,7 @@ def evaluate(model, frames, windows: Windows, pad, device, cap: int, batch: int 
         labels.append(lab_t.cpu())
     model.train()
     logits, labels = torch.cat(logits), torch.cat(labels)
-    loss = torch.nn.functional.binary_cross_entropy_with_logits(logits, labels, reduction="none").sum(1).mean()
+    loss = eq1_loss(logits, labels)
     prob = torch.sigmoid(logits).numpy()
     return {"holdout_loss": float(loss), "holdout_accuracy": float(((prob > 0.5) == (labels.numpy() > 0.5)).mean()),
             "holdout_auroc": auroc(prob, labels.numpy()), "holdout_windows": int(len(starts))}
@@ -305,7 +305,7 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
             acts = torch.where(flip[:, None], -acts, acts)
         with autocast(cfg, device):
             logits = net(images, acts).float()
-        ce = torch.nn.functional.binary_cross_entropy_with_logits(logits, labels, reduction="none").sum(1).mean()
+        ce = eq1_loss(logits, labels)
         loss = ce + l2_penalty(model, cfg.l2)  # eq. 1 + L2
         opt.zero_grad(set_to_none=True)
         loss.backward()

@@ -11,8 +11,15 @@ Balancing: half of every minibatch starts where the window holds a disengagement
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
 from .dataset import Frames
+
+
+def eq1_loss(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """Eq. 1 on windows (B, H): each step's binary cross-entropy between the predicted and the recorded
+    disengagement, summed over the horizon, averaged over the windows."""
+    return torch.nn.functional.binary_cross_entropy_with_logits(logits, labels, reduction="none").sum(1).mean()
 
 
 @dataclass
