@@ -389,11 +389,15 @@ def fit_kendall(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> 
 
 
 def plot_curves(log: list[dict], path: Path) -> None:
+    """The run's loss curves (a log axis labelled 0.1, 0.2, 0.5, 1, ...) and holdout metrics, titled
+    with the run directory."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, LogLocator
 
+    plain = FuncFormatter(lambda v, _: f"{v:g}")
     stages = list(dict.fromkeys(r["stage"] for r in log))
     keys = [k for k in ("holdout_auroc", "holdout_accuracy") if any(k in r for r in log)]
     fig, axes = plt.subplots(1, len(stages) + len(keys), figsize=(4 * (len(stages) + len(keys)), 3.2), squeeze=False)
@@ -404,12 +408,18 @@ def plot_curves(log: list[dict], path: Path) -> None:
         held = [r for r in rows if "holdout_loss" in r]
         if held:
             ax.plot([r["step"] for r in held], [r["holdout_loss"] for r in held], "o-", label="holdout")
-        ax.set(xlabel="step", ylabel="loss", title=stage, yscale="symlog")
+        losses = [r[k] for r in rows for k in ("loss", "holdout_loss") if k in r]
+        ax.set(xlabel="step", ylabel="loss", title=stage, yscale="log" if min(losses) > 0 else "symlog")
+        if min(losses) > 0:  # every loss here is >= 0; 1-2-5 ticks read at a glance
+            ax.yaxis.set_major_locator(LogLocator(subs=(1, 2, 5)))
+            ax.yaxis.set_major_formatter(plain)
+            ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
         ax.legend()
     for ax, key in zip(axes[0][len(stages):], keys):
         rows = [r for r in log if key in r]
         ax.plot([r["step"] for r in rows], [r[key] for r in rows], "o-")
         ax.set(xlabel="step", ylabel=key.replace("_", " "))
+    fig.suptitle(f"{path.parent}: {', '.join(stages)}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
