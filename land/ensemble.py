@@ -121,17 +121,15 @@ def asks_offline(score: np.ndarray, failed: np.ndarray, threshold: float, takeov
 
 @torch.no_grad()
 def window_predictions(models: list[DisengagementModel], frames: Frames, batch: int = 256):
-    """Each model's P(disengaged within H) on every window of `frames` whose H actions were all driven
-    (no padding), and what happened: (probabilities (K, W), labels (W,))."""
-    horizon = models[0].config.horizon
-    w = Windows.of(frames, horizon)
-    starts = w.starts[w.starts + horizon <= w.stretch_end[w.starts]]
-    label = w.ended[starts] & (starts + horizon >= w.stretch_end[starts])  # the disengagement is inside
-    actions = torch.from_numpy(frames.turn[starts[:, None] + np.arange(horizon)].astype(np.float32))
-    probs = [torch.cat([torch.sigmoid(m(torch.from_numpy(frames.image[starts[s:s + batch]]),
-                                        actions[s:s + batch]))[:, -1] for s in range(0, len(starts), batch)]).numpy()
-             for m in models]
-    return np.stack(probs), label.astype(float)
+    """Each model's P(disengaged within H) on every window of `frames`, and what happened:
+    (probabilities (K, W), labels (W,)). Windows are train.py's: one that reaches past a disengagement
+    has the rest of its actions drawn from the data's (its labels stay 1, land/windows.py)."""
+    w = Windows.of(frames, models[0].config.horizon)
+    idx, actions, labels = w.build(frames, w.starts, np.random.default_rng(123), frames.turn)
+    actions = torch.from_numpy(actions)
+    probs = [torch.cat([torch.sigmoid(m(torch.from_numpy(frames.image[idx[s:s + batch]]), actions[s:s + batch]))[:, -1]
+                        for s in range(0, len(idx), batch)]).numpy() for m in models]
+    return np.stack(probs), labels[:, -1].astype(float)
 
 
 def reliability(prob: np.ndarray, label: np.ndarray, bins: int = 10) -> dict:

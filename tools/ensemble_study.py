@@ -13,8 +13,8 @@ The ensemble then drives the seed's test sidewalks (those of study 1) with the e
 From the plain drive, offline: requests per 100 m against the share of disengagements a request
 would have come in time for (the next 2 m handed to the person), for the ensemble's spread, for the
 ensemble's own P of the chosen plan, and for asking at random. Calibration on the recorded test
-drive: every window with all its actions real, P(disengaged within H) of member 0 and of the
-ensemble mean against what happened: reliability diagram and ECE.
+drive, on train.py's windows (land.ensemble.window_predictions): P(disengaged within H) of member 0
+and of the ensemble mean against what happened: reliability diagram and ECE.
 
     python tools/ensemble_study.py --seeds 0 1 2
     python tools/ensemble_study.py --plot          # the figures and table from what exists
@@ -32,17 +32,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-import algorithm1  # noqa: E402
-import evaluate  # noqa: E402
 import train  # noqa: E402
 from land import ensemble as E  # noqa: E402
+from land import stages  # noqa: E402
 from land.dataset import load  # noqa: E402
 from land.drive import run  # noqa: E402
 from land.metrics import auroc  # noqa: E402
 from land.planner import PlannerConfig  # noqa: E402
 from land.recorder import Recorder  # noqa: E402
-from land.robot import SimRobot  # noqa: E402
-from sim2d import ScriptedPolicy  # noqa: E402
+from land.sim import SimRobot  # noqa: E402
+from sim2d import TEST_SEED_BASE, ScriptedPolicy  # noqa: E402
 from tools.monitor_study import FIRST_SCENES  # noqa: E402
 
 TAKEOVER_M = 2.0  # the person drives this far after a request
@@ -71,7 +70,7 @@ def members_of(seed: int, args) -> list[Path]:
     paths = [Path("runs") / args.monitor_root / name / "model.safetensors"]
     for j in range(1, args.members):
         out = Path("runs") / args.root / f"s{seed}_m{j}"
-        algorithm1.step("train", train.main, ["--data", *data, "--steps", str(args.steps), "--batch-size", "32",
+        stages.step("train", train.main, ["--data", *data, "--steps", str(args.steps), "--batch-size", "32",
                                               "--eval-every", str(max(args.steps // 3, 1)),
                                               "--seed", str(seed + 100 * j), "--out", str(out), "--overwrite"],
                         out / "model.safetensors", False)
@@ -81,7 +80,7 @@ def members_of(seed: int, args) -> list[Path]:
 
 def drive(members, seed: int, args, disagreement=0.0, threshold=float("inf"), record: Path | None = None) -> dict:
     """One drive of the seed's test sidewalks: distance per disengagement, requests, the step log."""
-    test = evaluate.TEST_SEED_BASE + algorithm1.SEED_STRIDE * seed
+    test = TEST_SEED_BASE + stages.SEED_STRIDE * seed
     robot = SimRobot(seed=test)
     planner = E.EnsemblePlanner(members, PlannerConfig(num_samples=args.num_samples, disagreement=disagreement,
                                                      seed=test))
@@ -100,7 +99,7 @@ def drive(members, seed: int, args, disagreement=0.0, threshold=float("inf"), re
 
 
 def calibration(members, dataset: Path) -> dict:
-    """P(disengaged within H) on every window of the recorded test drive whose H actions are all real."""
+    """P(disengaged within H) on every window of the recorded test drive (land.ensemble.window_predictions)."""
     probs, label = E.window_predictions(members, load([str(dataset)]))
     result = {"windows": len(label), "base_rate": float(label.mean())}
     for name, p in (("member0", probs[0]), ("ensemble", probs.mean(0))):

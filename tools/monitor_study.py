@@ -6,7 +6,7 @@ policy, as Alg. 1's first round) under that monitor, train.py fits LaND on it, a
 it on the test sidewalks with the exact monitor. A seed moves the training scenes, the test
 sidewalks and the training seed alike (as algorithm1.py --seed); within a seed every setting drives
 the same scenes, so settings differ only in their person. Each stage is the project's own script,
-its command printed, skipped where it finished before (algorithm1.step).
+its command printed, skipped where it finished before (land/stages.step).
 
     python tools/monitor_study.py --seeds 0 1 2              # every setting: data, models, results
     python tools/monitor_study.py --seeds 0 --only exact     # one setting
@@ -26,16 +26,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-import algorithm1  # noqa: E402
 import collect  # noqa: E402
 import evaluate  # noqa: E402
 import train  # noqa: E402
+from land import stages  # noqa: E402
 from land.dataset import load  # noqa: E402
 from land.ensemble import ece, window_predictions  # noqa: E402
 from land.metrics import auroc  # noqa: E402
 from land.model import load as load_model  # noqa: E402
 from land.model import read_metadata  # noqa: E402
 from land.spec import REASON_NAMES  # noqa: E402
+from sim2d import TEST_SEED_BASE  # noqa: E402
 from tools import ranking  # noqa: E402
 
 # One habit at a time, one clear level each (both directions for the margin), around the exact monitor.
@@ -77,29 +78,26 @@ def run_one(setting: str, seed: int, args) -> None:
     sets = []
     for policy, km in (("random", args.random_km), ("straight", args.straight_km)):
         out = data / policy
-        first = FIRST_SCENES[policy] + algorithm1.SEED_STRIDE * seed
-        algorithm1.step("collect", collect.main, ["--sim", "--policy", policy, "--km", str(km), "--seed", str(first),
+        first = FIRST_SCENES[policy] + stages.SEED_STRIDE * seed
+        stages.step("collect", collect.main, ["--sim", "--policy", policy, "--km", str(km), "--seed", str(first),
                                                   *monitor_flags(setting), "--out", str(out)], out, False)
         sets.append(str(out))
     model = runs / "model.safetensors"
-    algorithm1.step("train", train.main, ["--data", *sets, "--steps", str(args.steps), "--batch-size", "32",
+    stages.step("train", train.main, ["--data", *sets, "--steps", str(args.steps), "--batch-size", "32",
                                           "--eval-every", str(max(args.steps // 3, 1)), "--seed", str(seed),
                                           "--out", str(runs), "--overwrite"], model, False)
-    test = str(evaluate.TEST_SEED_BASE + algorithm1.SEED_STRIDE * seed)
+    test = str(TEST_SEED_BASE + stages.SEED_STRIDE * seed)
     policies = [f"land={model}"] + (["straight"] if setting == "exact" else [])  # straight: once per seed
-    algorithm1.step("evaluate", evaluate.main, ["--sim", "--policy", *policies, "--km", str(args.eval_km),
+    stages.step("evaluate", evaluate.main, ["--sim", "--policy", *policies, "--km", str(args.eval_km),
                                                 "--num-samples", str(args.num_samples), "--seed", test,
                                                 "--out", str(results), "--overwrite"], results / "results.json", False)
-    scored = results / "truth.json"
-    if not scored.exists():
-        scored.write_text(json.dumps(score(model, truth_set(seed, args), probe_of(args))))
 
 
 def truth_set(seed: int, args) -> Path:
     """Random driving on test sidewalks (not those evaluate.py drives) labelled by the exact monitor."""
     out = Path("data") / "beyond" / f"truth_test_s{seed}"
-    first = evaluate.TEST_SEED_BASE + algorithm1.SEED_STRIDE * seed + 500
-    algorithm1.step("collect", collect.main, ["--sim", "--policy", "random", "--km", str(args.truth_km),
+    first = TEST_SEED_BASE + stages.SEED_STRIDE * seed + 500
+    stages.step("collect", collect.main, ["--sim", "--policy", "random", "--km", str(args.truth_km),
                                               "--seed", str(first), "--out", str(out)], out, False)
     return out
 
@@ -142,7 +140,11 @@ def summarise(args) -> list[dict]:
             land = results[0]
             straight = next((r for r in results if r["policy"] == "straight"), None)
             metrics = read_metadata(Path("runs") / args.root / name / "model.safetensors")["metrics"]
-            truth = json.loads((res.parent / "truth.json").read_text()) if (res.parent / "truth.json").exists() else {}
+            scored = res.parent / "truth.json"  # scored once, here, so that --plot scores what a run left unscored
+            if not scored.exists():
+                model = Path("runs") / args.root / name / "model.safetensors"
+                scored.write_text(json.dumps(score(model, truth_set(seed, args), probe_of(args))))
+            truth = json.loads(scored.read_text())
             rows.append({"setting": setting, "habit": habit, "value": value, "seed": seed, **truth,
                          "land_m": land["average_m"], "land_disengagements": land["disengagements"],
                          "land_km": land["distance_m"] / 1000, "land_reasons": land["reasons"],
