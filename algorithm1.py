@@ -10,8 +10,6 @@ already exists is skipped (delete it, or pass --fresh, to redo it).
 """
 
 import argparse
-import shlex
-import shutil
 import sys
 import time
 from dataclasses import dataclass, replace
@@ -20,9 +18,10 @@ from pathlib import Path
 import collect
 import evaluate
 import train
+from land.stages import SEED_STRIDE, step
+from sim2d import TEST_SEED_BASE
 
-TRAIN_SEEDS = {"random": 1_000, "straight": 20_000, "noisy": 30_000, "land": 40_000}  # first scenes, < 100000
-SEED_STRIDE = 1_000  # --seed k moves every collection's scenes, and the test sidewalks, by k x this
+TRAIN_SEEDS = {"random": 1_000, "straight": 20_000, "noisy": 30_000, "land": 40_000}  # first scenes, < TEST_SEED_BASE
 
 
 @dataclass
@@ -44,26 +43,6 @@ PAPER = Scale(random_km=6.0, straight_km=3.0, noisy_km=0.0, land_km=8.4, steps=6
               eval_km=2.3, num_samples=8192)  # 17.4 km of data, as the paper's dataset
 QUICK = Scale(random_km=10.0, straight_km=1.0, noisy_km=0.0, land_km=0.3, steps=4000, retrain_steps=500,
               batch_size=32, eval_km=0.6, num_samples=1024)  # about 4 min on 2 cores: docs/quick_experiments.md
-
-
-def step(name: str, main, argv: list[str], output: Path, fresh: bool) -> None:
-    """Run one stage (script.main(argv)) unless it finished before. A stage that was interrupted
-    (a partial dataset loads fine, so its existence proves nothing) is redone from scratch: so train.py
-    and evaluate.py stages are given --overwrite, since the files a redo replaces are its own."""
-    print(f"\n$ python {name}.py {shlex.join(argv)}", flush=True)
-    done = output.with_name(output.name + ".done")  # written only once the stage has finished
-    if done.exists() and output.exists() and not fresh:
-        print(f"  (skipped: {output} exists)")
-        return
-    if output.exists():
-        shutil.rmtree(output) if output.is_dir() else output.unlink()
-    done.unlink(missing_ok=True)
-    start = time.monotonic()
-    status = main(argv)
-    if status:
-        raise SystemExit(f"{name}.py failed with exit status {status}")
-    done.write_text(shlex.join([name, *argv]) + "\n")
-    print(f"  ({time.monotonic() - start:.0f} s)")
 
 
 def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: int = 0) -> None:
@@ -100,7 +79,7 @@ def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: 
     step("evaluate", evaluate.main, ["--sim", "--policy", "straight", "random", "scripted",
                                      f"land={first / 'model.safetensors'}", f"land={final / 'model.safetensors'}",
                                      "--km", str(s.eval_km), "--num-samples", str(s.num_samples),
-                                     "--seed", str(evaluate.TEST_SEED_BASE + SEED_STRIDE * seed),
+                                     "--seed", str(TEST_SEED_BASE + SEED_STRIDE * seed),
                                      "--out", str(results), "--overwrite"], results / "results.json", fresh)
 
 

@@ -17,14 +17,13 @@ import sys
 
 import numpy as np
 
-from land import flags, jackal, planner, viewer
+from land import flags, jackal, planner, sim, viewer
 from land.dataset import DatasetError, push_to_hub, scene_seeds
-from land.drive import reason_counts, run
+from land.drive import make_robot, run, summary
 from land.model import CheckpointError
 from land.policies import make_policy
 from land.recorder import Recorder
-from land.robot import add_sim_arguments, make_robot
-from sim2d import monitor
+from sim2d import TEST_SEED_BASE, monitor
 
 
 def parse_args(argv=None):
@@ -43,8 +42,9 @@ def parse_args(argv=None):
     p.add_argument("--out", required=True, help="dataset directory, e.g. data/sim_scripted")
     p.add_argument("--resume", action="store_true", help="append to an existing dataset at --out")
     p.add_argument("--seed", type=int, default=0,
-                   help="first sim scene (training scenes are < 100000; evaluate.py uses 100000 and up)")
-    add_sim_arguments(p)
+                   help=f"first sim scene (training scenes are < {TEST_SEED_BASE}; evaluate.py uses {TEST_SEED_BASE} "
+                        "and up)")
+    sim.add_arguments(p)
     monitor.add_arguments(p)
     p.add_argument("--commit-every", type=float, default=20.0,
                    help="seconds between crash-safe commits: a kill -9 loses at most the last 2x this much "
@@ -69,8 +69,6 @@ def parse_args(argv=None):
 def continue_after(root, seed: int, recorder: Recorder) -> tuple[int, int]:
     """(first scene, random seed) for --resume: the scenes after the last one recorded, and fresh
     randomness, so a resumed collection never records the same driving twice."""
-    from sim2d import TEST_SEED_BASE
-
     recorded = scene_seeds(recorder.root)
     first = max(seed, int(recorded.max()) + 1)
     if seed < TEST_SEED_BASE <= first:
@@ -85,8 +83,7 @@ def main(argv=None) -> int:
         recorder = Recorder(args.out, resume=args.resume, commit_every_s=args.commit_every,
                             robot_type="sim2d" if args.sim else "jackal")
     except DatasetError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        return flags.fail(e)
     try:
         first_scene, seed = args.seed, args.seed
         if args.resume and args.sim:
@@ -100,21 +97,18 @@ def main(argv=None) -> int:
         policy = make_policy(args.policy, robot, args.checkpoint, seed=seed, planner=planner.config_of(args, seed=seed))
     except (DatasetError, CheckpointError, ValueError, ConnectionError) as e:
         recorder.close()  # records nothing: the dataset stays as it was
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        return flags.fail(e)
     live = viewer.from_args(args, "land-collect", robot)
     metres = args.km * 1000 if args.km is not None else float("inf")
     log, status = run(robot, policy, metres, recorder, f"collect {args.policy}", live, args.episodes)
     if log is not None:
-        print(f"this run: {log.metres / 1000:.2f} km, {log.disengagements} disengagements "
-              f"({log.metres / max(log.disengagements, 1):.1f} m each), {reason_counts(log)}")
+        print(f"this run: {summary(log)}")
     if args.push_to_hub and status == 0:
         try:
             push_to_hub(args.out, args.push_to_hub)
             print(f"pushed to https://huggingface.co/datasets/{args.push_to_hub}")
         except DatasetError as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 3
+            return flags.fail(e, 3)
     return status
 
 

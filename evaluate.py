@@ -17,13 +17,12 @@ import json
 import sys
 from pathlib import Path
 
-from land import flags, planner
-from land.dataset import DatasetError, load, stretches
+from land import flags, planner, sim
+from land.dataset import DatasetError
 from land.drive import run
-from land.metrics import distance_stats, survival_curve
 from land.model import CheckpointError
 from land.policies import make_policy
-from land.robot import add_sim_arguments, make_robot
+from land.report import from_datasets, markdown_table, plot_fig7, summarise
 from sim2d import TEST_SEED_BASE
 
 
@@ -37,7 +36,7 @@ def parse_args(argv=None):
                         "LeRobot policy; a checkpoint may be hub:REPO_ID)")
     p.add_argument("--km", type=float, default=2.3, help="engaged kilometres per policy (Table I: 2.3)")
     p.add_argument("--seed", type=int, default=TEST_SEED_BASE, help="first test scene")
-    add_sim_arguments(p)
+    sim.add_arguments(p)
     p.add_argument("--out", default="results/eval", help="directory for results.json, table.md, fig7.png")
     p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
     planner.add_arguments(p)
@@ -49,7 +48,7 @@ def parse_args(argv=None):
 def prepare(spec: str, args) -> tuple:
     """(name, checkpoint, robot, policy) of a --policy NAME[=CHECKPOINT]: its checkpoint loaded and checked."""
     name, _, checkpoint = spec.partition("=")
-    robot = make_robot(True, seed=args.seed, scene_length=args.scene_length)
+    robot = sim.SimRobot(seed=args.seed, scene_length=args.scene_length)
     policy = make_policy(name, robot, checkpoint or None, seed=args.seed, planner=planner.config_of(args))
     return name, checkpoint, robot, policy
 
@@ -65,70 +64,6 @@ def evaluate_policy(name: str, checkpoint: str, robot, policy, args) -> dict:
                      "last_scene": s.last_scene_seed} for s in log.stretches]
     label = f"{name} ({Path(checkpoint).parent.name})" if checkpoint else name
     return summarise(label, trajectories, checkpoint or None)
-
-
-def summarise(name: str, trajectories: list[dict], checkpoint=None) -> dict:
-    stats = distance_stats([t["metres"] for t in trajectories], [t["disengaged"] for t in trajectories],
-                           [t["reason"] for t in trajectories])
-    return {"policy": name, "checkpoint": checkpoint, **stats, "trajectories_list": trajectories}
-
-
-def from_datasets(paths: list[str]) -> list[dict]:
-    """Statistics of recorded datasets. Their episodes end at sim scene changes (land/drive.py) and
-    nothing in the schema links the next one across it, so from a sim recording a trajectory is cut at
-    every scene change: the average is the same as the drive's, the median, longest and > 50 m not."""
-    results = []
-    for path in paths:
-        frames = load([path], images=False)
-        trajectories = [{"metres": m, "disengaged": d, "reason": r} for m, d, r in stretches(frames)]
-        results.append(summarise(Path(path).name, trajectories))
-    return results
-
-
-def markdown_table(results: list[dict]) -> str:
-    rows = ["| Method | Avg. distance until disengagement (m) | Median (m) | Longest (m) | > 50 m | "
-            "Disengagements | Reasons |", "|---|---:|---:|---:|---:|---:|---|"]
-    for r in results:
-        reasons = ", ".join(f"{k} {v}" for k, v in r["reasons"].items())
-        rows.append(f"| {r['policy']} | {average(r)} | {r['median_m']:.1f} | {r['longest_m']:.1f} | "
-                    f"{100 * r['fraction_over_50m']:.0f}% | {r['disengagements']} | {reasons} |")
-    return "\n".join(rows) + "\n"
-
-
-def average(r: dict) -> str:
-    return f"{r['average_m']:.1f}" if r["average_m"] is not None else f"> {r['distance_m']:.0f} (none)"
-
-
-def legend_label(r: dict) -> str:
-    """One run's Fig. 7 legend entry: the statistic of Table I, named."""
-    if r["average_m"] is None:
-        return f"{r['policy']}: no disengagement in {r['distance_m']:.0f} m"
-    return f"{r['policy']}: {r['average_m']:.1f} m per disengagement"
-
-
-def plot_fig7(results: list[dict], path: Path, title: str, labels: list[str] | None = None):
-    """Fig. 7: for each x, the fraction of trajectories longer than x. A linear x axis from 0, so the
-    50 m line and the longest trajectory read off directly. labels: the legend entries
-    (default legend_label(r), which is right for one run; pooled curves need their own). Returns the
-    (closed) figure, for a reader of its axes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 5), layout="constrained")
-    longest = max([r["longest_m"] for r in results] + [55.0])  # room for the 50 m line's label
-    for r, label in zip(results, labels or [legend_label(r) for r in results]):
-        x, frac = survival_curve([t["metres"] for t in r["trajectories_list"]])
-        ax.step(x, frac, where="post", label=label)
-    ax.axvline(50, color="grey", lw=0.8, ls=":")
-    ax.annotate("50 m", (50, 1.0), xytext=(3, -3), textcoords="offset points", va="top", color="grey", fontsize=8)
-    ax.set(xlabel="x: distance travelled (m)", ylabel="fraction of trajectories longer than x",
-           xlim=(0, 1.05 * longest), ylim=(0, 1.02), title=title)
-    fig.legend(loc="outside lower center", fontsize=8)  # below the axes: never over a curve
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return fig
 
 
 def write(results: list[dict], out: Path, title: str) -> None:
@@ -155,8 +90,7 @@ def main(argv=None) -> int:
             results = [evaluate_policy(*policy, args) for policy in prepared]
             title = f"{args.km:g} km of test sidewalks (scenes from {args.seed})"
     except (DatasetError, CheckpointError, ValueError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        return flags.fail(e)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -16,13 +16,14 @@ import time
 
 import numpy as np
 
-from land import flags, jackal, planner, viewer
+from land import flags, jackal, planner, sim, viewer
 from land.dataset import DatasetError
-from land.drive import reason_counts, run
+from land.drive import make_robot, run, summary
 from land.model import CheckpointError, load
 from land.planner import Planner
 from land.recorder import Recorder
-from land.robot import make_robot
+from land.spec import SPEED_MPS, STEP_M
+from sim2d import TEST_SEED_BASE
 
 
 def parse_args(argv=None):
@@ -32,7 +33,9 @@ def parse_args(argv=None):
     where.add_argument("--robot", metavar="PORT", help="drive the Jackal through the serial shim on PORT")
     p.add_argument("--checkpoint", required=True, help="LaND model from train.py (model.safetensors)")
     p.add_argument("--km", type=float, default=0.5, help="kilometres of engaged driving")
-    p.add_argument("--seed", type=int, default=100_000, help="first sim scene (100000 and up: test sidewalks)")
+    p.add_argument("--seed", type=int, default=TEST_SEED_BASE,
+                   help=f"first sim scene ({TEST_SEED_BASE} and up: test sidewalks)")
+    sim.add_arguments(p)
     p.add_argument("--out", help="record the run into this dataset (default on the robot: data/jackal_land_TIME)")
     p.add_argument("--realtime", action="store_true", help="sim: pace the loop to the robot's speed (1 m/s)")
     viewer.add_arguments(p)  # with the candidate paths of Fig. 8
@@ -67,13 +70,11 @@ def main(argv=None) -> int:
     try:
         model, _ = load(args.checkpoint, "land")
         policy = Planner(model, planner.config_of(args))
-        robot = make_robot(args.sim, args.robot, seed=args.seed, **jackal.options(args))
+        robot = make_robot(args.sim, args.robot, seed=args.seed, scene_length=args.scene_length,
+                           **jackal.options(args))
         recorder = Recorder(args.out, robot_type="sim2d" if args.sim else "jackal") if args.out else None
     except (CheckpointError, DatasetError, ValueError, ConnectionError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    from land.spec import SPEED_MPS, STEP_M
-
+        return flags.fail(e)
     policy = Timed(policy, STEP_M / SPEED_MPS if args.sim and args.realtime else None)
     live = viewer.from_args(args, "land-plan", robot)
     log, status = run(robot, policy, args.km * 1000, recorder, "LaND", live)
@@ -82,8 +83,7 @@ def main(argv=None) -> int:
         print(f"control rate: {1e3 / np.median(ms):.1f} Hz (planning {np.median(ms):.1f} ms median, "
               f"{np.percentile(ms, 95):.1f} ms p95, N = {args.num_samples})")
     if log is not None:
-        print(f"{log.metres / 1000:.2f} km, {log.disengagements} disengagements "
-              f"({log.metres / max(log.disengagements, 1):.1f} m each), {reason_counts(log)}")
+        print(summary(log))
     return status
 
 

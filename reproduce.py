@@ -34,7 +34,9 @@ import numpy as np
 import collect
 import evaluate
 import train
-from algorithm1 import step
+from land import report
+from land.stages import step
+from sim2d import TEST_SEED_BASE
 
 PAPER_TABLE1 = {"bc": 13.4, "kendall": 2.0, "land": 87.5}  # m, real robot, 2.3 km
 PAPER_TABLE2 = (101.2, 218.3)  # m, LaND before and after finetuning, 1.3 km
@@ -146,11 +148,11 @@ def table1(results: dict, s: Scale) -> str:
         runs = results["table1"][method]
         mean, std = mean_std([r["average_m"] for r in runs])
         over = np.mean([r["fraction_over_50m"] for r in runs])
-        per_seed = ", ".join(evaluate.average(r) for r in runs)
+        per_seed = ", ".join(report.average(r) for r in runs)
         rows.append(f"| {NAMES[method]} | {mean:.1f} +- {std:.1f} | {per_seed} | {100 * over:.0f}% | "
                     f"{PAPER_TABLE1[method]} |")
     straight = results["straight"]
-    rows.append(f"| Straight ahead (no learning) | {evaluate.average(straight)} | | "
+    rows.append(f"| Straight ahead (no learning) | {report.average(straight)} | | "
                 f"{100 * straight['fraction_over_50m']:.0f}% | |")
     land = mean_std([r["average_m"] for r in results["table1"]["land"]])[0]
     best_other = max(mean_std([r["average_m"] for r in results["table1"][m]])[0] for m in ("bc", "kendall"))
@@ -177,17 +179,17 @@ def fig7(results: dict, s: Scale, path: Path):
     """Fig. 7's curves pool the seeds' trajectories; the legend gives Table I's figure (the mean of the
     seeds' averages) and names it, with the pooled one (all metres / all disengagements) beside it."""
     methods = ("land", "bc", "kendall")
-    pooled = [evaluate.summarise(NAMES[m], [t for r in results["table1"][m] for t in r["trajectories_list"]])
+    pooled = [report.summarise(NAMES[m], [t for r in results["table1"][m] for t in r["trajectories_list"]])
               for m in methods]
     labels = []
     for m, p in zip(methods, pooled):
         runs = results["table1"][m]
         mean = mean_std([r["average_m"] for r in runs])[0]
         labels.append(f"{NAMES[m]}: {mean:.1f} m per disengagement, mean of {len(runs)} seeds "
-                      f"({evaluate.average(p)} m pooled)")
-    pooled.append(evaluate.summarise("Straight ahead", results["straight"]["trajectories_list"]))
-    labels.append(evaluate.legend_label(pooled[-1]) + " (one run: nothing to train)")
-    return evaluate.plot_fig7(pooled, path, f"{s.table1_km:g} km of test sidewalks x {s.seeds} seeds, "
+                      f"({report.average(p)} m pooled)")
+    pooled.append(report.summarise("Straight ahead", results["straight"]["trajectories_list"]))
+    labels.append(report.legend_label(pooled[-1]) + " (one run: nothing to train)")
+    return report.plot_fig7(pooled, path, f"{s.table1_km:g} km of test sidewalks x {s.seeds} seeds, "
                               "trajectories pooled over seeds", labels)
 
 
@@ -229,10 +231,10 @@ def main(argv=None) -> int:
     for seed in range(s.seeds):
         policies = [f"{m}={runs / f'{m}_seed{seed}' / 'model.safetensors'}" for m in ("land", "bc", "kendall")]
         where = out / f"table1_seed{seed}"
-        chains.append([("evaluate", evaluate_argv(policies, s.table1_km, evaluate.TEST_SEED_BASE, where, s),
+        chains.append([("evaluate", evaluate_argv(policies, s.table1_km, TEST_SEED_BASE, where, s),
                         where / "results.json")])
     straight = out / "table1_straight"  # one run: the policy has nothing to train
-    chains.append([("evaluate", evaluate_argv(["straight"], s.table1_km, evaluate.TEST_SEED_BASE, straight, s),
+    chains.append([("evaluate", evaluate_argv(["straight"], s.table1_km, TEST_SEED_BASE, straight, s),
                     straight / "results.json")])
     run_chains(chains, args.fresh, args.jobs)
     for seed in range(s.seeds):
@@ -260,7 +262,7 @@ def main(argv=None) -> int:
                                                   where, s), where / "results.json")])
     run_chains(chains, args.fresh, args.jobs)
     for seed in range(s.seeds):
-        [before] = evaluate.from_datasets([str(data / f"table2_seed{seed}")])
+        [before] = report.from_datasets([str(data / f"table2_seed{seed}")])
         [after] = json.loads((out / f"table2_seed{seed}" / "results.json").read_text())
         results["table2"].append({"before": before, "after": after})
     times["table2_min"] = (time.monotonic() - t) / 60

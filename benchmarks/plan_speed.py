@@ -14,7 +14,7 @@ bias additions and the gates' nonlinearities are not counted.
 It prints which rollout the planner chose on this machine (land/planner.py: choose) and the medians
 that chose it, when they were measured; LAND_KERNEL_MARCH=haswell times an AVX2-only build of the kernels.
 
-    python benchmarks/plan_speed.py [--encoder small_cnn|mobilenet_v2] [--samples 8192]
+    python benchmarks/plan_speed.py [--encoder small_cnn|mobilenet_v2] [--num-samples 8192]
 """
 
 import argparse
@@ -69,7 +69,8 @@ def step_target_ms() -> float:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--encoder", default="small_cnn", help="small_cnn (the CPU default) or mobilenet_v2")
-    p.add_argument("--samples", type=int, default=8192, help="N")
+    p.add_argument("--num-samples", "--samples", dest="samples", type=int, default=PlannerConfig.num_samples,
+                   help="N, sampled action sequences (land/planner.py)")
     p.add_argument("--repeats", type=int, default=50, help="timed planning steps")
     p.add_argument("--chunk", type=int, default=PlannerConfig.chunk, help="samples per rollout chunk")
     p.add_argument("--no-fused-kernels", dest="fused", action="store_false",
@@ -94,9 +95,8 @@ def main() -> None:
     obs = Observation(rng.integers(0, 255, (96, 192, 3), dtype=np.uint8), True, False, 0, np.zeros(3), 0.0)
 
     step_ms = median_ms(lambda: planner(obs), args.repeats)
+    h0, c0, actions, _ = planner.last  # the last planning step's encoded image and candidates
     with torch.inference_mode():
-        h0, c0 = model.initial_state(torch.from_numpy(obs.image)[None])
-        actions = planner.sample(planner.mean, planner.noise())
         chunk = planner.config.chunk
         rollout_ms, other_ms = interleaved_ms({"planner": lambda: planner.rollout(h0, c0, actions, chunk),
                                                "other": lambda: other(h0, c0, actions, chunk)}, args.repeats).values()

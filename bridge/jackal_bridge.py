@@ -27,6 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from land import protocol as P  # noqa: E402
 from land.robot_side import RobotSide  # noqa: E402
+from land.spec import MAX_SPEED_MPS  # noqa: E402
 
 ODOMETRY_STALE_S = 0.5
 
@@ -36,7 +37,7 @@ class Bridge:
         self.link = serial.Serial(rospy.get_param("~port", "/dev/ttyUSB0"), rospy.get_param("~baud", 115200),
                                   timeout=0, write_timeout=0.1)
         self.side = RobotSide(watchdog_s=rospy.get_param("~watchdog", P.WATCHDOG_S),
-                              max_speed=rospy.get_param("~max_speed", 2.0))
+                              max_speed=rospy.get_param("~max_speed", MAX_SPEED_MPS))
         self.engage_button = rospy.get_param("~engage_button", 3)  # triangle on the Jackal's PS4 controller
         self.deadman_button = rospy.get_param("~deadman_button", 4)  # L1: the teleop's enable button
         self.engaged, self.engage_held, self.estop = False, False, False

@@ -4,7 +4,7 @@ Real frames go through the original preprocessing (reference.md): fisheye undist
 camera's intrinsics (balance 0.5), resize to 144x192 (Lanczos), crop 24 rows top and bottom.
 open_camera() takes what --camera names: a device index ("0"), a device path (/dev/video2), a
 video file (looped, at its frame rate), an image file (one still frame), or "sim": the simulator's
-camera rendered at the robot's odometry pose, for dry runs with the emulator.
+camera rendered at the robot's odometry pose (land/sim.py), for dry runs with the emulator.
 """
 
 import json
@@ -159,30 +159,12 @@ class CaptureCamera:
         self.capture.release()
 
 
-class SimCamera:
-    """The simulator's camera at the robot's odometry pose, odometry's origin put at the sidewalk's start."""
-
-    def __init__(self, seed: int = 0):
-        from sim2d import SidewalkEnv
-
-        env = SidewalkEnv()
-        env.reset(seed=seed)
-        self.camera, self.start = env.camera, env.pose
-
-    def read(self, pose) -> np.ndarray:
-        x0, y0, yaw0 = self.start
-        x, y, yaw = pose
-        c, s = np.cos(yaw0), np.sin(yaw0)
-        return self.camera.render(x0 + c * x - s * y, y0 + s * x + c * y, yaw0 + yaw)
-
-    def close(self) -> None:
-        pass
-
-
 def open_camera(spec: str, fisheye: Fisheye | None = None, seed: int = 0):
     """The camera --camera names (see the module docstring); raises CameraError in one line."""
     preprocess = Preprocess(fisheye)
     if spec == "sim":
+        from .sim import SimCamera  # the one module of land that imports sim2d
+
         return SimCamera(seed)
     if spec.isdigit():
         if sys.platform.startswith("linux") and not os.path.exists(f"/dev/video{spec}"):

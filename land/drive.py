@@ -10,10 +10,11 @@ import sys
 import time
 from dataclasses import dataclass, field
 
+from . import metrics
 from .dataset import DatasetError, Frame
 from .recorder import Recorder
 from .robot import Robot
-from .spec import REASON_NAMES, REASON_NONE, SPEED_MPS, STEP_M
+from .spec import REASON_NONE, SPEED_MPS, STEP_M
 
 
 class PolicyError(RuntimeError):
@@ -43,12 +44,25 @@ class DriveLog:
         return sum(s.disengaged for s in self.stretches)
 
 
-def reason_counts(log: DriveLog) -> dict[str, int]:
-    counts: dict[str, int] = {}
-    for s in log.stretches:
-        if s.disengaged:
-            counts[REASON_NAMES[s.reason]] = counts.get(REASON_NAMES[s.reason], 0) + 1
-    return counts
+def summary(log: DriveLog) -> str:
+    """One line of what a drive did: '0.065 km, 14 disengagements (4.6 m each), {reason: count}'."""
+    n = log.disengagements
+    each = f"{log.metres / n:.1f} m each" if n else "none"
+    counts = metrics.reason_counts(s.reason for s in log.stretches if s.disengaged)
+    return f"{log.metres / 1000:g} km, {n} disengagements ({each}), {counts}"
+
+
+def make_robot(sim: bool, port: str | None = None, seed: int = 0, scene_length: float | None = None,
+               **jackal_kwargs) -> Robot:
+    """The simulator (`--sim`, land/sim.py) or the Jackal behind the serial shim (`--robot PORT`,
+    land/jackal.py); the Jackal's options (camera, speed, calibration) are ignored in the sim."""
+    if sim:
+        from .sim import SimRobot
+
+        return SimRobot(seed=seed, scene_length=scene_length)
+    from .jackal import Jackal  # the serial shim (docs/protocol.md)
+
+    return Jackal(port, **jackal_kwargs)
 
 
 def drive(robot: Robot, policy, metres: float, recorder: Recorder | None = None, progress=None,
@@ -125,8 +139,11 @@ def run(robot: Robot, policy, metres: float, recorder: Recorder | None, desc: st
     from tqdm import tqdm
 
     total = metres / 1000 if metres != float("inf") else None
+    # the distance so far with as many decimals as the total needs (0.065 km: 3), at least 2
+    digits = 2 if total is None else max(2, len(f"{total:g}".partition(".")[2]))
+    of = "" if total is None else f"/{total:.{digits}f}"
     bar = tqdm(total=total, unit="km", desc=desc, bar_format=(
-        "{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total_fmt} km [{elapsed}<{remaining}{postfix}]"))
+        f"{{desc}}: {{percentage:3.0f}}%|{{bar}}| {{n:.{digits}f}}{of} km [{{elapsed}}<{{remaining}}{{postfix}}]"))
     log, status = None, 0
     hangup = getattr(signal, "SIGHUP", None)  # a dropped SSH session to the laptop
     previous = {sig: signal.signal(sig, signal.default_int_handler) for sig in (signal.SIGTERM, hangup) if sig}

@@ -1,9 +1,11 @@
-"""Checks of the numeric command-line flags of train.py, plan.py and evaluate.py: a value that makes
-no sense (nan, inf, or out of its range) is refused by argparse in one line, before any work is done.
+"""Checks of the numeric command-line flags of the scripts: a value that makes no sense (nan, inf, or
+out of its range) is refused by argparse in one line, before any work is done; and fail(), the one
+line a script ends with when it refuses its input.
 """
 
 import argparse
 import math
+import sys
 
 from .spec import MAX_SPEED_MPS
 
@@ -43,3 +45,10 @@ def check(parser: argparse.ArgumentParser, args, rules: dict) -> None:
         value = getattr(args, dest)
         if value is not None and not ok(value):
             parser.error(f"--{dest.replace('_', '-')} must be {what}, not {value}")
+
+
+def fail(error: Exception, status: int = 2) -> int:
+    """A script refused its input (a dataset, a checkpoint, a value): `error: ...` on stderr, one line.
+    Returns the exit status for main() to return."""
+    print(f"error: {error}", file=sys.stderr)
+    return status

@@ -1,6 +1,6 @@
 """The Jackal behind the serial shim (docs/protocol.md): the laptop side of `--robot PORT`.
 
-It offers SimRobot's interface (land/robot.py, lerobot's connect / get_observation / send_action /
+It offers the robot interface of land/robot.py (lerobot's connect / get_observation / send_action /
 disconnect), so collect.py, plan.py and evaluate.py run unchanged on the robot. A reader thread
 parses the robot's State stream and sends the heartbeat; get_observation() waits for the next
 state. A heading change a (rad over the next 0.5 m) is driven as yaw rate a * v / 0.5 at speed v.
@@ -30,8 +30,7 @@ from .camera import Fisheye, open_camera
 from .robot import Observation
 from .spec import MAX_SPEED_MPS, REASON_HUMAN, REASON_NONE, SPEED_MPS, STEP_M, TURN_LIMIT
 
-MAX_SPEED = MAX_SPEED_MPS  # m/s (land/spec.py)
-# A State may move the robot at most MAX_SPEED * (time since the reference State + JUMP_SLACK_S):
+# A State may move the robot at most MAX_SPEED_MPS * (time since the reference State + JUMP_SLACK_S):
 # the bridge's odometry may lag by up to 0.5 s before it says ODOMETRY_STALE, and states queue up.
 JUMP_SLACK_S = 1.0
 WATCHDOG_GRACE_S = 1.0  # WATCHDOG this long after a Command went out: the robot is not hearing us
@@ -52,8 +51,8 @@ class Jackal:
     def __init__(self, port: str, camera: str = "0", speed: float = SPEED_MPS, fisheye: Fisheye | None = None,
                  baudrate: int = 115200, handshake_timeout_s: float = 1.0,
                  stall_timeout_s: float = P.STALL_TIMEOUT_S):
-        if not 0 < speed <= MAX_SPEED:
-            raise ValueError(f"--speed must be in (0, {MAX_SPEED}] m/s, got {speed}")
+        if not 0 < speed <= MAX_SPEED_MPS:
+            raise ValueError(f"--speed must be in (0, {MAX_SPEED_MPS:g}] m/s, got {speed}")
         self.port, self.camera_spec, self.speed, self.fisheye = port, camera, speed, fisheye
         self.baudrate = baudrate
         self.handshake_timeout_s, self.stall_timeout_s = handshake_timeout_s, stall_timeout_s
@@ -216,11 +215,11 @@ class Jackal:
         if self._reference is None:
             return None
         then, odometry, x, y = self._reference
-        limit = MAX_SPEED * (now - then + JUMP_SLACK_S)
+        limit = MAX_SPEED_MPS * (now - then + JUMP_SLACK_S)
         for what, jump in (("odometry", state.odometry - odometry), ("pose", math.hypot(state.x - x, state.y - y))):
             if jump > limit:
                 return (f"the robot's {what} jumped {jump:.1f} m in {now - then:.2f} s, more than {limit:.1f} m "
-                        f"(its top speed {MAX_SPEED} m/s for that time plus {JUMP_SLACK_S} s)")
+                        f"(its top speed {MAX_SPEED_MPS:g} m/s for that time plus {JUMP_SLACK_S} s)")
         return None
 
     def _not_hearing(self, state: P.State, now: float) -> str | None:

@@ -22,6 +22,12 @@ def auroc(scores: np.ndarray, labels: np.ndarray) -> float:
     return float((ranks[labels].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
 
 
+def reason_counts(reasons) -> dict[str, int]:
+    """Disengagements of each reason (land.spec's codes) by name, in the order of the codes."""
+    codes = [int(r) for r in reasons]
+    return {REASON_NAMES[r]: codes.count(r) for r in sorted(set(codes))}
+
+
 def distance_stats(metres: list[float], disengaged: list[bool], reasons: list[int]) -> dict:
     """Table I's metric and Fig. 7's summary from trajectories.
 
@@ -32,8 +38,7 @@ def distance_stats(metres: list[float], disengaged: list[bool], reasons: list[in
     metres = np.asarray(metres, float)
     disengaged = np.asarray(disengaged, bool)
     n = int(disengaged.sum())
-    counts = {REASON_NAMES[r]: int(sum(1 for r2, d in zip(reasons, disengaged) if d and r2 == r))
-              for r in sorted(set(int(r) for r, d in zip(reasons, disengaged) if d))}
+    counts = reason_counts(r for r, d in zip(reasons, disengaged) if d)
     return {
         "distance_m": float(metres.sum()),
         "trajectories": int(len(metres)),

@@ -8,8 +8,6 @@ import numpy as np
 
 from .spec import TURN_LIMIT
 
-REFERENCE = ("straight", "random", "scripted")  # the reference points of every comparison
-
 
 class Straight:
     """Always 0: drives straight ahead."""
@@ -75,12 +73,10 @@ def make_policy(name: str, robot=None, checkpoint: str | None = None, seed: int 
     if name == "random":
         return Random(seed)
     if name in ("scripted", "noisy"):
-        env = getattr(robot, "env", None)
-        if env is None:
-            raise ValueError(f"the {name} policy reads the simulator's ground-truth map: use it with --sim")
-        from sim2d import ScriptedPolicy
+        from .sim import scripted_policy  # the one module of land that imports sim2d
 
-        return ScriptedPolicy(env) if name == "scripted" else Noisy(ScriptedPolicy(env), seed=seed)
+        scripted = scripted_policy(robot, name)
+        return scripted if name == "scripted" else Noisy(scripted, seed=seed)
     if name == "land":
         from .model import load
         from .planner import Planner, PlannerConfig

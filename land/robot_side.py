@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Optional, Tuple
 
 from . import protocol as P
+from .spec import MAX_SPEED_MPS  # constants only: still standard library, Python 3.8
 
 
 def newer(seq: int, last: Optional[int]) -> bool:
@@ -21,7 +22,7 @@ def newer(seq: int, last: Optional[int]) -> bool:
 
 class RobotSide:
     def __init__(self, version: int = P.VERSION, state_hz: int = P.STATE_HZ, watchdog_s: float = P.WATCHDOG_S,
-                 link_timeout_s: float = P.LINK_TIMEOUT_S, max_speed: float = 2.0, max_yaw_rate: float = 2.0,
+                 link_timeout_s: float = P.LINK_TIMEOUT_S, max_speed: float = MAX_SPEED_MPS, max_yaw_rate: float = 2.0,
                  loop_s: Optional[float] = None):
         self.version, self.state_hz = version, state_hz
         self.watchdog_s, self.link_timeout_s = watchdog_s, link_timeout_s

@@ -11,7 +11,7 @@ from land import model as M
 from land.drive import run
 from land.ensemble import EnsemblePlanner, StopAndAsk, asks_offline, ece, load_members, reliability
 from land.planner import Planner, PlannerConfig
-from land.robot import SimRobot
+from land.sim import SimRobot
 from sim2d import ScriptedPolicy
 
 SMALL = PlannerConfig(num_samples=64, fused=False, seed=3)

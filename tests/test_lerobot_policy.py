@@ -11,7 +11,7 @@ import evaluate
 from land.dataset import load
 from land.lerobot_policy import LeRobotPolicy
 from land.model import CheckpointError
-from land.robot import SimRobot
+from land.sim import SimRobot
 
 CHUNK = 4  # ACT plans 4 steps (2 m) at a time
 

@@ -17,7 +17,7 @@ import collect
 from land.dataset import DatasetError, load
 from land.drive import run
 from land.recorder import Recorder
-from land.robot import SimRobot
+from land.sim import SimRobot
 
 from .conftest import ROOT, interruptible
 from .test_collect import _collector, _info, _wait_for_commits

@@ -26,7 +26,7 @@ def test_the_tiny_reproduction_writes_every_artefact(tmp_path):
 
 
 def test_a_finished_stage_is_skipped_and_an_interrupted_one_redone(tmp_path):
-    from algorithm1 import step
+    from land.stages import step
 
     out, calls = tmp_path / "dataset", []
 
@@ -54,7 +54,7 @@ def test_a_redone_stage_replaces_its_own_run_and_results(small_dataset, tmp_path
     """train.py and evaluate.py refuse to overwrite without --overwrite: the stages that redo pass it."""
     import evaluate
     import train
-    from algorithm1 import step
+    from land.stages import step
 
     run, where = tmp_path / "runs" / "land_seed0", tmp_path / "results" / "table1_seed0"
     train_argv = reproduce.train_argv("land", [str(small_dataset)], run, reproduce.TINY, seed=0, steps=2)

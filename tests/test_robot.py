@@ -393,7 +393,7 @@ def test_collect_says_what_is_wrong_with_the_port_in_one_line_without_a_tracebac
 # the simulator behind the same interface ------------------------------------------------------------
 
 def test_a_stretch_carries_on_across_sim_scenes_while_each_scene_is_its_own_episode(tmp_path):
-    from land.robot import SimRobot
+    from land.sim import SimRobot
     from sim2d import ScriptedPolicy
 
     robot = SimRobot(seed=7, scene_length=50)  # about 52 m a scene: 130 m cross two scene changes

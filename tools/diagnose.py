@@ -17,7 +17,7 @@ The truth costs H simulated steps per candidate, so N is small here (256, not 81
 import argparse
 import json
 import sys
-from collections import Counter, deque
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -25,43 +25,54 @@ import torch
 from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from evaluate import TEST_SEED_BASE  # noqa: E402
-from land.metrics import auroc  # noqa: E402
+from land.metrics import auroc, reason_counts  # noqa: E402
 from land.model import load  # noqa: E402
 from land.planner import Planner, PlannerConfig  # noqa: E402
-from land.robot import SimRobot  # noqa: E402
-from land.spec import REASON_NAMES, STEP_M  # noqa: E402
+from land.sim import SimRobot  # noqa: E402
+from land.spec import STEP_M  # noqa: E402
+from sim2d import TEST_SEED_BASE  # noqa: E402
+
+
+class Truth:
+    """A rollout that scores the candidates by the simulator's ground truth: logits of +-inf, so the
+    planner's sigmoid gives d_hat exactly 1 where the monitor would have disengaged by step h, else 0."""
+
+    def __init__(self, env):
+        self.env = env
+
+    def __call__(self, h0, c0, actions: torch.Tensor, chunk: int) -> torch.Tensor:
+        truth = torch.from_numpy(self.env.outcomes(actions.numpy()))
+        return torch.where(truth, torch.inf, -torch.inf)
 
 
 def drive(planner: Planner, use_truth: bool, steps: int, seed: int, desc: str) -> dict:
+    """Drive with the planner's own step (Planner.__call__), its candidates scored by the model or
+    (use_truth) by the simulator; every step's candidates are also scored by the truth."""
     robot = SimRobot(seed=seed)
     robot.connect()
     env, obs = robot.env, robot.get_observation()
-    reasons, scores, labels, safe_on_offer = Counter(), [], [], []
+    if use_truth:
+        planner.rollout = Truth(env)
+    reasons, scores, labels, safe_on_offer = [], [], [], []
     offered = deque(maxlen=planner.horizon)  # was a truly safe candidate sampled, over the last H steps
     for _ in tqdm(range(steps), desc=desc, unit="step"):
-        actions = planner.sample(planner.mean, planner.noise())
-        truth = env.outcomes(actions.numpy())  # (N, H): disengaged by step h
-        if use_truth:
-            prob = torch.from_numpy(truth.astype(np.float32))
-        else:
-            with torch.inference_mode():
-                h0, c0 = planner.model.initial_state(torch.from_numpy(obs.image)[None])
-                prob = torch.sigmoid(planner.rollout(h0, c0, actions, planner.config.chunk))
+        turn = planner(obs)
+        _, _, actions, prob = planner.last
+        truth = prob.numpy() > 0.5 if use_truth else env.outcomes(actions.numpy())  # (N, H): disengaged by step h
+        if not use_truth:
             scores.append(prob.numpy().ravel())
             labels.append(truth.ravel())
         offered.append(bool((~truth[:, -1]).any()))
-        planner.mean = planner.update(actions, planner.cost(prob, actions))
-        robot.send_action(float(planner.mean[0]))
+        robot.send_action(turn)
         obs = robot.get_observation()
         if obs.disengaged:
-            reasons[REASON_NAMES[obs.reason]] += 1
+            reasons.append(obs.reason)
             safe_on_offer.append(offered[0])  # H - 1 steps before: the first plan whose horizon saw it
             offered.clear()
             planner.reset()
     metres = steps * STEP_M
-    out = {"metres": metres, "disengagements": sum(reasons.values()), "reasons": dict(reasons),
-           "m_per_disengagement": metres / sum(reasons.values()) if reasons else None,
+    out = {"metres": metres, "disengagements": len(reasons), "reasons": reason_counts(reasons),
+           "m_per_disengagement": metres / len(reasons) if reasons else None,
            "safe_candidate_on_offer_at_disengagements": float(np.mean(safe_on_offer)) if safe_on_offer else None}
     if scores:
         s, t = np.concatenate(scores), np.concatenate(labels)

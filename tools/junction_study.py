@@ -24,11 +24,11 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import torch  # noqa: E402
 
-import algorithm1  # noqa: E402
+from land import stages  # noqa: E402
 from land.drive import run  # noqa: E402
 from land.model import load  # noqa: E402
 from land.planner import Planner, PlannerConfig  # noqa: E402
-from land.robot import SimRobot  # noqa: E402
+from land.sim import SimRobot  # noqa: E402
 from sim2d.junctions import JunctionEnv  # noqa: E402
 
 ALPHAS = (0.0, 0.3, 1.0, 3.0, 10.0)
@@ -141,7 +141,7 @@ def main(argv=None) -> int:
             for alpha in args.alphas:
                 path = out / f"s{seed}_alpha{alpha:g}.json"
                 if not path.exists():
-                    scene = args.first_scene + algorithm1.SEED_STRIDE * seed
+                    scene = args.first_scene + stages.SEED_STRIDE * seed
                     result = drive(model, scene, alpha, args.goal_left, args.km, args.num_samples)
                     path.write_text(json.dumps({"seed": seed, **result}))
     rows = [json.loads(p.read_text()) for p in sorted(out.glob("s*_alpha*.json"))]
