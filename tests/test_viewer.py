@@ -5,7 +5,7 @@ import torch
 from land.drive import drive
 from land.model import DisengagementModel, ModelConfig
 from land.planner import Planner, PlannerConfig
-from land.robot import SimRobot
+from land.sim import SimRobot
 from land.viewer import Viewer
 
 
@@ -41,3 +41,27 @@ def test_the_viewer_does_not_change_the_drive(tmp_path):
     assert watched.drawn == len(watched.turns) == 40  # the candidate paths were drawn at every step
     assert (tmp_path / "run.rrd").exists()
     assert watched.turns == unwatched.turns
+
+
+def test_the_rrd_plots_odometry_in_metres_and_holds_the_colour_scale(tmp_path):
+    import rerun as rr
+    import rerun.dataframe as rd
+
+    from land.viewer import colour_scale, colours
+
+    _drive(tmp_path / "run.rrd")
+    rr.disconnect()  # flushes the file
+    rec = rd.load_recording(str(tmp_path / "run.rrd"))
+    timelines = [c.name for c in rec.schema().index_columns()]
+    assert "step" in timelines and "odometry_m" not in timelines  # odometry is a plotted value, not a clock
+    odometry = rec.view(index="step", contents="/metrics/odometry_m").select().read_all()
+    assert [v[0] for v in odometry.column("/metrics/odometry_m:Scalars:scalars").to_pylist()] == [
+        0.5 * k for k in range(40)]
+    p = rec.view(index="step", contents="/metrics/executed_p_disengage").select().read_all()
+    p = [v[0] for v in p.column("/metrics/executed_p_disengage:Scalars:scalars").to_pylist()]
+    assert len(p) == 40 and all(0 < v < 1 for v in p)
+    entities = {str(c.entity_path) for c in rec.schema().component_columns()}
+    assert {"/legend/candidate_colour", "/camera/candidates", "/top_down/candidates"} <= entities
+    scale = colour_scale()
+    assert (scale[0, 0] == colours(0.0)).all() and (scale[0, -1] == colours(1.0)).all()
+    assert tuple(colours(0.0)) == (0, 255, 0) and tuple(colours(1.0)) == (255, 0, 0)
