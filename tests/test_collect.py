@@ -135,7 +135,7 @@ def test_a_long_stretch_committed_early_is_one_episode(tmp_path, scene_seed, met
 
 
 def _collector(out, *extra):
-    env = dict(os.environ, HF_HUB_OFFLINE="1", PYTHONUNBUFFERED="1")
+    env = dict(os.environ, PYTHONUNBUFFERED="1")  # HF_HUB_OFFLINE: conftest.py
     return subprocess.Popen([sys.executable, "collect.py", "--sim", "--policy", "random", "--km", "100",
                              "--commit-every", "1", "--out", str(out), *extra], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)

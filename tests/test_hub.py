@@ -48,7 +48,7 @@ def tree_hash(root: Path) -> str:
 def hub_cli(*args, **env):
     """tools/hub.py as a user runs it, offline."""
     return subprocess.run([sys.executable, str(ROOT / "tools" / "hub.py"), *map(str, args)], capture_output=True,
-                          text=True, timeout=120, env=os.environ | {"HF_HUB_OFFLINE": "1"} | env)
+                          text=True, timeout=120, env=os.environ | env)
 
 
 def one_line_error(out, *needles):

@@ -127,7 +127,7 @@ def test_lerobot_record_drives_the_emulated_jackal_with_a_policy(still, tmp_path
                "--dataset.push_to_hub=false", "--play_sounds=false"]
     with emulator:
         done = subprocess.run([os.path.join(os.path.dirname(sys.executable), command[0]), *command[1:]], cwd=tmp_path,
-                              capture_output=True, text=True, timeout=180, env=os.environ | {"HF_HUB_OFFLINE": "1"})
+                              capture_output=True, text=True, timeout=180)
         assert done.returncode == 0, done.stderr[-3000:]
         assert emulator.odometry > 0.5  # the policy drove it
         wait_until(lambda: emulator.speed == 0.0)  # and it was stopped at the end

@@ -22,7 +22,7 @@ from land.sim import SimRobot
 from .conftest import ROOT, interruptible
 from .test_collect import _collector, _info, _wait_for_commits
 
-ENV = dict(os.environ, HF_HUB_OFFLINE="1", PYTHONUNBUFFERED="1")
+ENV = dict(os.environ, PYTHONUNBUFFERED="1")  # HF_HUB_OFFLINE: conftest.py
 
 
 def _collect(*argv, timeout=300):
