@@ -32,6 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PUSHT_PYTHON = ROOT / "benchmarks" / ".pusht-venv" / "bin" / "python"
 sys.path.insert(0, str(ROOT))
 from benchmarks._machine import describe  # noqa: E402
+from sim2d.scene import TEST_SEED_BASE  # noqa: E402
 
 # Runs in the pusht venv: argv = core, seed, steps, warmup; prints one JSON line.
 PUSHT_CHILD = r"""
@@ -95,7 +96,8 @@ def main() -> int:
     p.add_argument("--steps", type=int, default=3000, help="timed steps per repeat")
     p.add_argument("--repeats", type=int, default=5, help="repeats, each on a fresh seed (median reported)")
     p.add_argument("--warmup", type=int, default=100, help="untimed steps before each repeat")
-    p.add_argument("--seed", type=int, default=100000, help="first seed (SidewalkEnv test scenes start at 100000)")
+    p.add_argument("--seed", type=int, default=TEST_SEED_BASE,
+                   help=f"first seed (SidewalkEnv's test scenes start at {TEST_SEED_BASE})")
     p.add_argument("--core", type=int, default=0, help="CPU core to pin both simulators to")
     p.add_argument("--pusht-python", type=Path, default=PUSHT_PYTHON, help="python of the gym-pusht venv")
     p.add_argument("--no-pusht", action="store_true", help="measure SidewalkEnv only")
