@@ -480,8 +480,7 @@ def main(argv=None) -> int:
     try:
         train(cfg)
     except (DatasetError, M.CheckpointError, ValueError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+        return flags.fail(e)
     return 0
 
 
