@@ -7,7 +7,7 @@ a core). Each step takes the newest State and camera frame (Jackal.get_observati
 is undistorted, resized and cropped), plans, and sends the Command. The camera plays a 640x480
 video: the one given, or a synthetic one written to a temporary directory.
 
-    python benchmarks/robot_loop.py --checkpoint runs/land/model.pt     # the full loop, N = 8192
+    python benchmarks/robot_loop.py --checkpoint runs/land/model.safetensors     # the full loop, N = 8192
     python benchmarks/robot_loop.py                                     # without planning (labelled)
 
 Without --checkpoint, the "policy" is a constant and the loop only waits for the robot's 50 Hz State
