@@ -32,8 +32,9 @@ def parse_args(argv=None):
     source.add_argument("--sim", action="store_true", help="drive the policies in the simulator")
     source.add_argument("--dataset", nargs="+", metavar="DIR", help="statistics of recorded datasets instead")
     p.add_argument("--policy", nargs="+", default=["straight", "random", "scripted"],
-                   help="policies, NAME or NAME=CHECKPOINT (land, bc, kendall need one; lerobot=DIR or a Hub id is a "
-                        "LeRobot policy; a checkpoint may be hub:REPO_ID)")
+                   help="policies, NAME or NAME=CHECKPOINT: straight, random, scripted (reads the map), noisy "
+                        "(scripted plus correlated noise), land, bc, kendall (these three need a checkpoint, which "
+                        "may be hub:REPO_ID), lerobot=DIR or a Hub id (a LeRobot policy)")
     p.add_argument("--km", type=float, default=2.3, help="engaged kilometres per policy (Table I: 2.3)")
     p.add_argument("--seed", type=int, default=TEST_SEED_BASE, help="first test scene")
     sim.add_arguments(p)
