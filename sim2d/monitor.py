@@ -166,6 +166,6 @@ def config_of(args, seed: int = 0) -> MonitorConfig:
 
 
 def install(robot, config: MonitorConfig) -> None:
-    """Give a SimRobot (land/robot.py) this monitor, before it connects."""
+    """Give a SimRobot (land/sim.py) this monitor, before it connects."""
     env = robot.env
     robot.env = MonitoredEnv(config, scene_length=env.scene_length, heading_noise=env.heading_noise)
