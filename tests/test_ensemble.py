@@ -106,8 +106,10 @@ def test_the_study_records_its_drive_and_measures_calibration_on_it(checkpoints,
     args = SimpleNamespace(km=0.05, num_samples=64)
     result = ensemble_study.drive(members, 0, args, record=tmp_path / "test_drive")
     assert result["metres"] == pytest.approx(50.0) and result["requests"] == 0
-    c = ensemble_study.calibration(members, tmp_path / "test_drive")
+    c = ensemble_study.calibration(members, tmp_path / "test_drive", prior=0.2)
     assert c["windows"] > 50 and 0 <= c["ensemble"]["ece"] <= 1
+    assert c["ensemble_prior"]["mean_p"] < c["ensemble"]["mean_p"]  # a prior below the batches' half lowers P
+    assert ensemble_study.corrected(np.array([0.5]), 0.2)[0] == pytest.approx(0.2)
     assert sum(c["member0"]["count"]) == c["windows"]
     curve = ensemble_study.offline_curve(result, 4)
     requests, avoided = np.array(curve["uncertainty"]).T

@@ -41,12 +41,14 @@ from land.metrics import auroc  # noqa: E402
 from land.planner import PlannerConfig  # noqa: E402
 from land.recorder import Recorder  # noqa: E402
 from land.sim import SimRobot  # noqa: E402
+from land.windows import Windows  # noqa: E402
 from sim2d import TEST_SEED_BASE, ScriptedPolicy  # noqa: E402
 from tools.monitor_study import FIRST_SCENES  # noqa: E402
 
 TAKEOVER_M = 2.0  # the person drives this far after a request
 LAMBDAS = (1.0, 3.0)
 ASK_QUANTILES = (90, 97)
+SCORES = {"uncertainty": "ensemble spread of P(within H)", "plan_prob": "ensemble mean P(within H)"}
 
 
 def parse_args(argv=None):
@@ -78,13 +80,14 @@ def members_of(seed: int, args) -> list[Path]:
     return paths
 
 
-def drive(members, seed: int, args, disagreement=0.0, threshold=float("inf"), record: Path | None = None) -> dict:
+def drive(members, seed: int, args, disagreement=0.0, threshold=float("inf"), record: Path | None = None,
+          score: str = "uncertainty") -> dict:
     """One drive of the seed's test sidewalks: distance per disengagement, requests, the step log."""
     test = TEST_SEED_BASE + stages.SEED_STRIDE * seed
     robot = SimRobot(seed=test)
     planner = E.EnsemblePlanner(members, PlannerConfig(num_samples=args.num_samples, disagreement=disagreement,
                                                      seed=test))
-    policy = E.StopAndAsk(planner, ScriptedPolicy(robot.env), threshold, TAKEOVER_M)
+    policy = E.StopAndAsk(planner, ScriptedPolicy(robot.env), threshold, TAKEOVER_M, score)
     recorder = Recorder(record) if record is not None else None
     log, status = run(robot, policy, args.km * 1000, recorder, f"ensemble s{seed} lambda={disagreement:g} "
                                                                 f"ask>{threshold:.3g}")
@@ -92,17 +95,32 @@ def drive(members, seed: int, args, disagreement=0.0, threshold=float("inf"), re
         raise SystemExit(f"the drive stopped (status {status})")
     autonomous = log.metres - policy.person_m
     failures = log.disengagements - policy.person_failures
-    return {"disagreement": disagreement, "threshold": threshold, "metres": log.metres, "autonomous_m": autonomous,
+    return {"disagreement": disagreement, "threshold": threshold, "score": score, "metres": log.metres,
+            "autonomous_m": autonomous,
             "disengagements": log.disengagements, "person_failures": policy.person_failures,
             "requests": policy.requests, "m_per_disengagement": autonomous / max(failures, 1),
             "log": {k: np.asarray(v).tolist() for k, v in policy.log.items()}}
 
 
-def calibration(members, dataset: Path) -> dict:
+def prior_of(seed: int, members, args) -> float:
+    """The share of training windows that hold a disengagement: balanced batches train on half."""
+    frames = load([str(Path("data") / args.monitor_root / f"exact_s{seed}" / p) for p in FIRST_SCENES], images=False)
+    return float(Windows.of(frames, members[0].config.horizon).positive.mean())
+
+
+def corrected(p: np.ndarray, prior: float) -> np.ndarray:
+    """P from a model trained on balanced batches (half positive), moved to the data's prior: the odds
+    times prior / (1 - prior) (Bayes' rule with the class prior swapped)."""
+    odds = p / np.maximum(1 - p, 1e-9) * prior / (1 - prior)
+    return odds / (1 + odds)
+
+
+def calibration(members, dataset: Path, prior: float) -> dict:
     """P(disengaged within H) on every window of the recorded test drive (land.ensemble.window_predictions)."""
     probs, label = E.window_predictions(members, load([str(dataset)]))
-    result = {"windows": len(label), "base_rate": float(label.mean())}
-    for name, p in (("member0", probs[0]), ("ensemble", probs.mean(0))):
+    result = {"windows": len(label), "base_rate": float(label.mean()), "training_prior": prior}
+    for name, p in (("member0", probs[0]), ("ensemble", probs.mean(0)),
+                    ("ensemble_prior", corrected(probs.mean(0), prior))):
         r = E.reliability(p, label)
         result[name] = {"ece": E.ece(p, label), "auroc": auroc(p, label), "mean_p": float(p.mean()),
                         **{k: v.tolist() for k, v in r.items()}}
@@ -132,52 +150,57 @@ def plot(summary: dict, asks: Path, calib: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4.5), layout="constrained")
-    styles = {"uncertainty": ("C0", "ensemble spread of P(within H)"), "plan_prob": ("C1", "ensemble mean P(within H)"),
-              "random": ("grey", "asking at random")}
+    fig, ax = plt.subplots(figsize=(6.5, 4.8), layout="constrained")
+    colours = {"uncertainty": "C0", "plan_prob": "C1"}
     for k, (seed, s) in enumerate(sorted(summary.items())):
-        for score, (colour, label) in styles.items():
+        for score, label in SCORES.items():
             x, y = np.array(s["offline"][score]).T
-            ax.plot(x, y, "-" if score != "random" else ":", color=colour, alpha=0.8,
-                    label=label if k == 0 else None)
+            ax.plot(x, y, "-", color=colours[score], alpha=0.7, label=f"{label} (offline)" if k == 0 else None)
+        x, y = np.array(s["offline"]["random"]).T
+        ax.plot(x, y, ":", color="grey", label="asking at random (offline)" if k == 0 else None)
+        f_plain = s["plain"]["disengagements"] / (s["plain"]["metres"] / 100)
         for d in s["asks"]:
-            f_plain = s["plain"]["disengagements"] / (s["plain"]["metres"] / 100)
             f_ask = (d["disengagements"] - d["person_failures"]) / (d["autonomous_m"] / 100)
-            ax.plot(d["requests"] / (d["metres"] / 100), 1 - f_ask / f_plain, "s", color="C0",
-                    label="closed loop (spread)" if k == 0 and d is s["asks"][0] else None)
-    ax.set(xlabel="requests per 100 m", ylabel="share of disengagements avoided", ylim=(-0.3, 1.02),
-           title="stop and ask, one line per seed (test sidewalks)")
+            first = k == 0 and d is next(a for a in s["asks"] if a["score"] == d["score"])
+            ax.plot(d["requests"] / (d["metres"] / 100), 1 - f_ask / f_plain, "s", color=colours[d["score"]],
+                    mec="black", label=f"{SCORES[d['score']]}, closed loop" if first else None)
+    ax.set(xlabel="requests per 100 m", ylabel="share of disengagements avoided", ylim=(-0.4, 1.02),
+           title="stop and ask on the test sidewalks (lines: one per seed)")
     ax.axhline(0, color="black", lw=0.5)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7)
     fig.savefig(asks, dpi=110)
     plt.close(fig)
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.5), layout="constrained", sharey=True)
-    for ax, name in zip(axes, ("member0", "ensemble")):
+    names = {"member0": "single model (member 0)", "ensemble": "ensemble mean",
+             "ensemble_prior": "ensemble mean, moved to the training prior"}
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.6), layout="constrained", sharey=True)
+    for ax, (name, title) in zip(axes, names.items()):
         ax.plot([0, 1], [0, 1], color="grey", lw=0.8, ls=":")
         for seed, s in sorted(summary.items()):
             c = s["calibration"][name]
             used = np.asarray(c["count"]) > 0
             ax.plot(np.asarray(c["mean_prediction"])[used], np.asarray(c["frequency"])[used], "o-", ms=4,
                     label=f"seed {seed}: ECE {c['ece']:.3f}, AUROC {c['auroc']:.3f}")
-        ax.set(xlabel="predicted P(disengaged within H = 2 m)", title="single model (member 0)" if name == "member0"
-               else "ensemble mean", xlim=(0, 1), ylim=(0, 1))
+        ax.set(xlabel="predicted P(disengaged within H = 2 m)", title=title, xlim=(0, 1), ylim=(0, 1))
         ax.legend(fontsize=8)
     axes[0].set_ylabel("observed frequency")
-    fig.suptitle("reliability on the test sidewalks (windows of the ensemble's own drive)")
+    fig.suptitle("reliability on the test sidewalks (train.py's windows of the ensemble's own drive)")
     fig.savefig(calib, dpi=110)
     plt.close(fig)
 
 
 def table(summary: dict) -> str:
-    rows = ["| seed | single model (study 1) | ensemble | " + " | ".join(f"ensemble, lambda={x:g}" for x in LAMBDAS)
-            + " | " + " | ".join(f"ask above q{q}: m per dis. (requests per 100 m)" for q in ASK_QUANTILES)
-            + " | ECE single / ensemble |", "|---|" + "---:|" * (4 + len(LAMBDAS) + len(ASK_QUANTILES) - 1)]
+    asks = [(s, q) for s in SCORES for q in ASK_QUANTILES]
+    rows = ["| seed | single model (study 1) | ensemble | " + " | ".join(f"lambda={x:g}" for x in LAMBDAS) + " | "
+            + " | ".join(f"ask, {'spread' if s == 'uncertainty' else 'mean P'} > q{q}" for s, q in asks)
+            + " | ECE single / ensemble / prior-moved |", "|---|" + "---:|" * (3 + len(LAMBDAS) + len(asks))]
     for seed, s in sorted(summary.items()):
         cells = [f"{s['single_m']:.1f}" if s["single_m"] else "-", f"{s['plain']['m_per_disengagement']:.1f}"]
         cells += [f"{d['m_per_disengagement']:.1f}" for d in s["lambdas"]]
-        cells += [f"{d['m_per_disengagement']:.1f} ({d['requests'] / (d['metres'] / 100):.1f})" for d in s["asks"]]
-        cells.append(f"{s['calibration']['member0']['ece']:.3f} / {s['calibration']['ensemble']['ece']:.3f}")
+        cells += [f"{d['m_per_disengagement']:.1f} ({d['requests'] / (d['metres'] / 100):.1f}/100 m)"
+                  for d in s["asks"]]
+        c = s["calibration"]
+        cells.append(" / ".join(f"{c[n]['ece']:.3f}" for n in ("member0", "ensemble", "ensemble_prior")))
         rows.append(f"| {seed} | " + " | ".join(cells) + " |")
     return "\n".join(rows) + "\n"
 
@@ -196,10 +219,10 @@ def main(argv=None) -> int:
         if recorded.exists():
             raise SystemExit(f"{recorded} exists from an unfinished run: remove it to drive again")
         plain = drive(members, seed, args, record=recorded)
-        u = np.asarray(plain["log"]["uncertainty"])
+        asks = [drive(members, seed, args, threshold=float(np.percentile(plain["log"][s], q)), score=s)
+                for s in SCORES for q in ASK_QUANTILES]
         result = {"plain": plain, "lambdas": [drive(members, seed, args, disagreement=x) for x in LAMBDAS],
-                  "asks": [drive(members, seed, args, threshold=float(np.percentile(u, q))) for q in ASK_QUANTILES],
-                  "calibration": calibration(members, recorded)}
+                  "asks": asks, "calibration": calibration(members, recorded, prior_of(seed, members, args))}
         result["offline"] = offline_curve(plain, round(TAKEOVER_M / 0.5))
         single = Path("results") / args.monitor_root / f"exact_s{seed}" / "results.json"
         result["single_m"] = json.loads(single.read_text())[0]["average_m"] if single.exists() else None
