@@ -94,12 +94,17 @@ def drive(members, seed: int, args, disagreement=0.0, threshold=float("inf"), re
     if status:
         raise SystemExit(f"the drive stopped (status {status})")
     autonomous = log.metres - policy.person_m
-    failures = log.disengagements - policy.person_failures
     return {"disagreement": disagreement, "threshold": threshold, "score": score, "metres": log.metres,
             "autonomous_m": autonomous,
             "disengagements": log.disengagements, "person_failures": policy.person_failures,
-            "requests": policy.requests, "m_per_disengagement": autonomous / max(failures, 1),
+            "requests": policy.requests, "m_per_disengagement": per_disengagement(autonomous, log.disengagements),
             "log": {k: np.asarray(v).tolist() for k, v in policy.log.items()}}
+
+
+def per_disengagement(autonomous_m: float, disengagements: int) -> float:
+    """Autonomous metres per disengagement, counting every disengagement: one while the person drives
+    followed a request that came too late, and is no less a failure for that."""
+    return autonomous_m / max(disengagements, 1)
 
 
 def prior_of(seed: int, members, args) -> float:
@@ -160,7 +165,7 @@ def plot(summary: dict, asks: Path, calib: Path) -> None:
         ax.plot(x, y, ":", color="grey", label="asking at random (offline)" if k == 0 else None)
         f_plain = s["plain"]["disengagements"] / (s["plain"]["metres"] / 100)
         for d in s["asks"]:
-            f_ask = (d["disengagements"] - d["person_failures"]) / (d["autonomous_m"] / 100)
+            f_ask = d["disengagements"] / (d["autonomous_m"] / 100)  # every disengagement, the person's too
             first = k == 0 and d is next(a for a in s["asks"] if a["score"] == d["score"])
             ax.plot(d["requests"] / (d["metres"] / 100), 1 - f_ask / f_plain, "s", color=colours[d["score"]],
                     mec="black", label=f"{SCORES[d['score']]}, closed loop" if first else None)
@@ -195,9 +200,12 @@ def table(summary: dict) -> str:
             + " | ".join(f"ask, {'spread' if s == 'uncertainty' else 'mean P'} > q{q}" for s, q in asks)
             + " | ECE single / ensemble / prior-moved |", "|---|" + "---:|" * (3 + len(LAMBDAS) + len(asks))]
     for seed, s in sorted(summary.items()):
-        cells = [f"{s['single_m']:.1f}" if s["single_m"] else "-", f"{s['plain']['m_per_disengagement']:.1f}"]
-        cells += [f"{d['m_per_disengagement']:.1f}" for d in s["lambdas"]]
-        cells += [f"{d['m_per_disengagement']:.1f} ({d['requests'] / (d['metres'] / 100):.1f}/100 m)"
+        def m(d):
+            return per_disengagement(d["autonomous_m"], d["disengagements"])
+
+        cells = [f"{s['single_m']:.1f}" if s["single_m"] else "-", f"{m(s['plain']):.1f}"]
+        cells += [f"{m(d):.1f}" for d in s["lambdas"]]
+        cells += [f"{m(d):.1f} ({d['requests'] / (d['metres'] / 100):.1f}/100 m, {d['person_failures']} the person's)"
                   for d in s["asks"]]
         c = s["calibration"]
         cells.append(" / ".join(f"{c[n]['ece']:.3f}" for n in ("member0", "ensemble", "ensemble_prior")))
