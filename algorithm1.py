@@ -37,6 +37,7 @@ class Scale:
     num_samples: int  # planner samples N
     colour_jitter: float = 0.0  # train.py --colour-jitter
     rounds: int = 1  # Alg. 1's rounds of driving with LaND, recording and retraining, land_km each
+    lr: float = 1e-4  # train.py --lr (paper: 1e-4)
 
 
 PAPER = Scale(random_km=6.0, straight_km=3.0, noisy_km=0.0, land_km=8.4, steps=6000, retrain_steps=3000, batch_size=64,
@@ -57,7 +58,7 @@ def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: 
                                         "--out", str(out)], out, fresh)
         bootstrap.append(str(out))
     first = runs / "land_round0"
-    jitter = ["--colour-jitter", str(s.colour_jitter)]
+    jitter = ["--colour-jitter", str(s.colour_jitter), "--lr", str(s.lr)]
     step("train", train.main, ["--data", *bootstrap, *jitter, "--steps", str(s.steps),
                                "--batch-size", str(s.batch_size),
                                "--eval-every", str(max(s.steps // 6, 1)), "--seed", str(seed), "--out", str(first),

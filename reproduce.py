@@ -35,6 +35,7 @@ import collect
 import evaluate
 import train
 from land import report
+from land.metrics import bootstrap_average, interval
 from land.stages import step
 from sim2d import TEST_SEED_BASE
 
@@ -141,38 +142,58 @@ def mean_std(values: list[float]) -> tuple[float, float]:
     return float(np.nanmean(v)), float(np.nanstd(v))
 
 
+def trajectories(runs: list[dict]) -> list[list[dict]]:
+    return [r["trajectories_list"] for r in runs]
+
+
 def table1(results: dict, s: Scale) -> str:
-    rows = ["| Method | Avg. distance until disengagement (m), mean +- std over seeds | per seed | > 50 m | "
-            "Paper (real robot) |", "|---|---:|---|---:|---:|"]
+    """Table I, with 95% bootstrap intervals (over seeds and trajectories, land.metrics) for each method
+    and for LaND's ratio to each baseline: LaND is above a baseline with 95% confidence where that
+    ratio's interval lies above 1."""
+    rows = ["| Method | Avg. distance until disengagement (m), mean +- std over seeds | 95% interval | per seed | "
+            "> 50 m | Paper (real robot) |", "|---|---:|---:|---|---:|---:|"]
+    replicates = {m: bootstrap_average(trajectories(results["table1"][m]), seed=i)
+                  for i, m in enumerate(("bc", "kendall", "land"))}
     for method in ("bc", "kendall", "land"):
         runs = results["table1"][method]
         mean, std = mean_std([r["average_m"] for r in runs])
+        lo, hi = interval(replicates[method])
         over = np.mean([r["fraction_over_50m"] for r in runs])
         per_seed = ", ".join(report.average(r) for r in runs)
-        rows.append(f"| {NAMES[method]} | {mean:.1f} +- {std:.1f} | {per_seed} | {100 * over:.0f}% | "
-                    f"{PAPER_TABLE1[method]} |")
+        rows.append(f"| {NAMES[method]} | {mean:.1f} +- {std:.1f} | {lo:.1f} - {hi:.1f} | {per_seed} | "
+                    f"{100 * over:.0f}% | {PAPER_TABLE1[method]} |")
     straight = results["straight"]
-    rows.append(f"| Straight ahead (no learning) | {report.average(straight)} | | "
+    rows.append(f"| Straight ahead (no learning) | {report.average(straight)} | | | "
                 f"{100 * straight['fraction_over_50m']:.0f}% | |")
     land = mean_std([r["average_m"] for r in results["table1"]["land"]])[0]
     best_other = max(mean_std([r["average_m"] for r in results["table1"][m]])[0] for m in ("bc", "kendall"))
     rows.append(f"\nLaND / next best: {land / best_other:.1f}x (paper: 6.5x); LaND / straight ahead: "
                 f"{land / (straight['average_m'] or np.nan):.1f}x; on {s.table1_km:g} km of test sidewalks per "
                 f"method and seed, {s.seeds} training seeds.")
+    for m in ("bc", "kendall"):
+        lo, hi = interval(replicates["land"] / replicates[m])
+        verdict = "above it with 95% confidence" if lo > 1 else "not above it with 95% confidence"
+        rows.append(f"LaND / {NAMES[m]}: 95% interval {lo:.2f}x - {hi:.2f}x, {verdict}.")
     return "\n".join(rows) + "\n"
 
 
 def table2(results: dict, s: Scale) -> str:
+    """Table II, with 95% bootstrap intervals: before and after are drawn with the same seeds in each
+    replicate (a seed's finetuned model is its own model, finetuned), the trajectories independently."""
     before = mean_std([r["before"]["average_m"] for r in results["table2"]])
     after = mean_std([r["after"]["average_m"] for r in results["table2"]])
     ratios = [r["after"]["average_m"] / r["before"]["average_m"] for r in results["table2"]
               if r["after"]["average_m"] and r["before"]["average_m"]]
-    return ("| Method | Avg. distance until disengagement (m), mean +- std over seeds | Paper (real robot) |\n"
-            "|---|---:|---:|\n"
-            f"| LaND | {before[0]:.1f} +- {before[1]:.1f} | {PAPER_TABLE2[0]} |\n"
-            f"| LaND with finetuning | {after[0]:.1f} +- {after[1]:.1f} | {PAPER_TABLE2[1]} |\n\n"
-            f"After / before: {np.mean(ratios):.2f}x mean over seeds (paper: 2.2x), {s.table2_km:g} km of new "
-            f"sidewalk, {s.seeds} training seeds.\n")
+    b = bootstrap_average([r["before"]["trajectories_list"] for r in results["table2"]], seed=10)
+    a = bootstrap_average([r["after"]["trajectories_list"] for r in results["table2"]], seed=10)  # same seeds
+    (b_lo, b_hi), (a_lo, a_hi), (r_lo, r_hi) = interval(b), interval(a), interval(a / b)
+    return ("| Method | Avg. distance until disengagement (m), mean +- std over seeds | 95% interval | "
+            "Paper (real robot) |\n|---|---:|---:|---:|\n"
+            f"| LaND | {before[0]:.1f} +- {before[1]:.1f} | {b_lo:.1f} - {b_hi:.1f} | {PAPER_TABLE2[0]} |\n"
+            f"| LaND with finetuning | {after[0]:.1f} +- {after[1]:.1f} | {a_lo:.1f} - {a_hi:.1f} | "
+            f"{PAPER_TABLE2[1]} |\n\n"
+            f"After / before: {np.mean(ratios):.2f}x mean over seeds (paper: 2.2x), 95% interval of the ratio of "
+            f"the means {r_lo:.2f}x - {r_hi:.2f}x; {s.table2_km:g} km of new sidewalk, {s.seeds} training seeds.\n")
 
 
 def fig7(results: dict, s: Scale, path: Path):
@@ -204,7 +225,17 @@ def main(argv=None) -> int:
     p.add_argument("--root", default=".", help="directory under which data/, runs/, results/ are written")
     p.add_argument("--jobs", type=int, default=1, help="worker processes for independent stages, each with "
                    "cores / N torch threads (1: every stage in turn in this process)")
+    p.add_argument("--report", metavar="RESULTS_DIR", help="only rebuild table1.md, table2.md and fig7.png "
+                   "from RESULTS_DIR/results.json (a finished run), e.g. after the tables gained a column")
     args = p.parse_args(argv)
+    if args.report:
+        where = Path(args.report)
+        try:
+            results = json.loads((where / "results.json").read_text())
+        except (OSError, ValueError) as e:
+            p.error(f"--report needs a finished run's results.json in {where} ({e})")
+        write_report(results, Scale(**results["settings"]), where)
+        return 0
     if args.jobs < 1:
         p.error("--jobs must be >= 1")
     which = "tiny" if args.tiny else "quick" if args.quick else "paper"
@@ -271,13 +302,17 @@ def main(argv=None) -> int:
     results["times"] = times
     out.mkdir(parents=True, exist_ok=True)
     (out / "results.json").write_text(json.dumps(results, indent=1))
+    write_report(results, s, out)
+    print("times (min): " + ", ".join(f"{k} {v:.1f}" for k, v in times.items()))
+    return 0
+
+
+def write_report(results: dict, s: Scale, out: Path) -> None:
     (out / "table1.md").write_text(table1(results, s))
     (out / "table2.md").write_text(table2(results, s))
     fig7(results, s, out / "fig7.png")
     print("\n" + table1(results, s) + "\n" + table2(results, s))
-    print("times (min): " + ", ".join(f"{k} {v:.1f}" for k, v in times.items()))
-    print(f"wrote {out}/results.json, table1.md, table2.md, fig7.png")
-    return 0
+    print(f"wrote {out}/table1.md, table2.md, fig7.png")
 
 
 if __name__ == "__main__":

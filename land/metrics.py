@@ -58,3 +58,29 @@ def survival_curve(metres) -> tuple[np.ndarray, np.ndarray]:
     x = np.concatenate([[0.0], m])
     frac = 1.0 - np.arange(len(m) + 1) / max(len(m), 1)
     return x, frac
+
+
+def bootstrap_average(runs: list[list[dict]], reps: int = 4000, seed: int = 0) -> np.ndarray:
+    """Bootstrap replicates of Table I's figure, the mean over training seeds of each seed's metres per
+    disengagement. runs: one list of trajectories ({"metres", "disengaged"}) per seed. Each replicate
+    draws the seeds with replacement and, within each drawn seed, its trajectories with replacement, so
+    the interval holds both the spread of training and the luck of the test drive. A draw without a
+    disengagement counts as one (a lower bound on its average). Two calls with the same `seed` and
+    number of runs draw the same seeds in each replicate (a paired comparison). Returns (reps,)."""
+    n_seeds = len(runs)
+    drawn = np.random.default_rng([seed, 0]).integers(n_seeds, size=(reps, n_seeds))  # the seed in each slot
+    rng = np.random.default_rng([seed, 1])
+    per_seed = np.empty((n_seeds, reps, n_seeds))  # [k, i, j]: seed k's average in replicate i, slot j
+    for k, trajectories in enumerate(runs):
+        metres = np.array([t["metres"] for t in trajectories], float)
+        disengaged = np.array([t["disengaged"] for t in trajectories], float)
+        idx = rng.integers(len(metres), size=(reps, n_seeds, len(metres)))
+        per_seed[k] = metres[idx].sum(-1) / np.maximum(disengaged[idx].sum(-1), 1.0)
+    return per_seed[drawn, np.arange(reps)[:, None], np.arange(n_seeds)].mean(-1)
+
+
+def interval(replicates: np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """The percentile interval of bootstrap replicates."""
+    tail = 100 * (1 - level) / 2
+    lo, hi = np.percentile(replicates, [tail, 100 - tail])
+    return float(lo), float(hi)

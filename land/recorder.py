@@ -164,6 +164,20 @@ def _clone(src: Path, dst: Path) -> None:
             os.link(path, target)
 
 
+def _last_episode(root: Path) -> list[dict]:
+    """The last episode's metadata, as a one-row stand-in for meta.episodes: all that lerobot 0.4.4's
+    writer reads of it when it goes on appending is episodes[-1] (the file indices and frame count to
+    continue from). lerobot's load_episodes reads every episode file through `datasets` instead, a
+    cost that grew with each commit and made the recording writer-bound (random driving: a stretch
+    of 8 frames, so thousands of episodes)."""
+    import pyarrow.parquet as pq
+
+    last = sorted((root / "meta" / "episodes").glob("chunk-*/file-*.parquet"))[-1]  # zero-padded: in order
+    columns = [c for c in pq.read_schema(last).names if not c.startswith("stats/")]
+    table = pq.read_table(last, columns=columns)
+    return [{c: table.column(c)[-1].as_py() for c in columns}]
+
+
 @contextlib.contextmanager
 def _sigint_deferred():
     """Hold SIGINT (Ctrl-C) until the block is done; threads started inside never receive it."""
@@ -401,14 +415,12 @@ class Recorder:
         leaves it in when it reopens a dataset to resume (new data and episode files), without
         reloading the frames. Its parquet writers were closed by finalize(). A dataset with no
         episode yet is only its info.json (and unfinished/), which the clone restores as it was."""
-        from lerobot.datasets.utils import load_episodes
-
         _clone(self.root, self.staging)
         ds = self.dataset
         ds.latest_episode = None
         ds.meta.latest_episode = None
         if ds.meta.total_episodes:
-            ds.meta.episodes = load_episodes(self.staging)
+            ds.meta.episodes = _last_episode(self.staging)
 
     def _pace(self, frames: int, frames_s: float, fixed_s: float) -> None:
         """The next batch's size: what the writer, at the speed just measured, commits in

@@ -7,7 +7,7 @@ import pytest
 
 import evaluate
 import plan
-from land.metrics import auroc, distance_stats, survival_curve
+from land.metrics import auroc, bootstrap_average, distance_stats, interval, survival_curve
 from land.spec import REASON_COLLISION, REASON_NONE, REASON_STREET
 
 from .conftest import ROOT
@@ -26,6 +26,26 @@ def test_distance_statistics_on_constructed_trajectories():
     x, frac = survival_curve(metres)
     assert x.tolist() == [0, 5, 10, 30, 60, 100] and frac.tolist() == pytest.approx([1, 0.8, 0.6, 0.4, 0.2, 0])
     assert distance_stats([40.0], [False], [REASON_NONE])["average_m"] is None  # no disengagement at all
+
+
+def test_the_bootstrap_interval_covers_the_seeds_spread_and_pairs_seeds():
+    rng = np.random.default_rng(0)
+
+    def seed_run(mean):  # exponential trajectories, each ending in a disengagement
+        return [{"metres": float(m), "disengaged": True} for m in rng.exponential(mean, 400)]
+
+    alike, apart = [seed_run(50) for _ in range(3)], [seed_run(m) for m in (20, 50, 80)]
+    r_alike, r_apart = bootstrap_average(alike), bootstrap_average(apart)
+    lo, hi = interval(r_alike)
+    assert lo < np.mean([sum(t["metres"] for t in run) / len(run) for run in alike]) < hi
+    assert 40 < lo < 50 < hi < 60  # 1200 trajectories of mean 50: a few metres either side
+    lo_apart, hi_apart = interval(r_apart)
+    assert hi_apart - lo_apart > 3 * (hi - lo)  # seeds that disagree widen it: the seeds are resampled
+    # The same seed draws the same seeds in every replicate: a run against itself has ratio 1 only then.
+    assert np.allclose(r_apart / bootstrap_average(apart), 1.0)
+    assert not np.allclose(r_apart / bootstrap_average(apart, seed=1), 1.0)
+    no_disengagement = [[{"metres": 30.0, "disengaged": False}]] * 2
+    assert np.all(bootstrap_average(no_disengagement, reps=10) == 30.0)  # counted as one: a lower bound
 
 
 def test_a_drive_without_disengagement_is_one_trajectory_longer_than_a_scene(tmp_path):

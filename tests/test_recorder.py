@@ -233,3 +233,32 @@ def test_a_kill_in_a_long_stretch_keeps_it_and_the_next_writer_makes_it_one_epis
     assert not (root / "unfinished").exists()
     again = load([root])
     assert (again.image == seen.image).all() and (again.episode == seen.episode).all()
+
+
+def test_many_commits_of_short_stretches_read_back_whole_in_lerobot_and_in_ours(tmp_path):
+    """The writer goes on after each commit from a one-row stand-in for lerobot's episode metadata
+    (recorder._last_episode); lerobot itself must then see every episode, contiguous, in order."""
+    from lerobot.datasets.utils import load_episodes
+
+    from land.dataset import Frame
+    from land.recorder import _last_episode
+
+    from .test_collect import _lerobot
+
+    root, k = tmp_path / "ds", 0
+    with Recorder(root) as rec:
+        for commit in range(4):
+            for _ in range(5):  # five stretches of 3 frames, each ending in a disengagement
+                for j in range(3):
+                    rec.add(Frame(np.full((96, 192, 3), k % 256, np.uint8), 0.01 * k, j == 2, 1 if j == 2 else 0,
+                                  (k, 0, 0), 7))
+                    k += 1
+            rec.commit(wait=True)
+            full = load_episodes(root)[-1]
+            assert {key: full[key] for key in _last_episode(root)[0]} == _last_episode(root)[0]
+    ds = _lerobot(root)
+    assert ds.meta.total_episodes == 20 and ds.meta.total_frames == 60 == len(ds)
+    assert [int(ds[i]["episode_index"]) for i in range(0, 60, 3)] == list(range(20))
+    assert [int(ds[i]["index"]) for i in range(60)] == list(range(60))
+    seen = load([root])
+    assert (seen.image[:, 0, 0, 0] == np.arange(60)).all() and seen.disengaged.sum() == 20

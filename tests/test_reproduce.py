@@ -19,6 +19,10 @@ def test_the_tiny_reproduction_writes_every_artefact(tmp_path):
     assert "LaND (ours)" in t1 and "Behavioural cloning" in t1 and "Kendall et al." in t1 and "87.5" in t1
     assert "Straight ahead" in t1 and results["straight"]["distance_m"] > 0
     assert "LaND with finetuning" in t2 and "218.3" in t2
+    assert "95% interval" in t1 and "LaND / Behavioural cloning: 95% interval" in t1
+    assert "95% interval of the ratio" in t2
+    (out / "table1.md").unlink()  # --report rebuilds the tables from results.json alone
+    assert reproduce.main(["--report", str(out)]) == 0 and (out / "table1.md").read_text() == t1
     assert (out / "fig7.png").stat().st_size > 10_000
     assert results["times"]["total_min"] > 0
     data = tmp_path / "data" / "repro_tiny"
