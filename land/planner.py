@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from . import kernels
-from .model import ACTION_FEATURES, DisengagementModel, path_features
+from .model import ACTION_FEATURES, DisengagementModel, action_inputs, path_features
 from .spec import STEP_M, TURN_LIMIT
 
 
@@ -110,7 +110,8 @@ class FastRollout:
         self.lstm_weight = torch.cat([w_ih, w_hh, bias[None]]).contiguous()  # (E + hidden + 1, 4 hidden)
         # The action embedding Dense(F -> E) ReLU Dense(E -> E) ReLU, and the head Dense(hidden -> 32) ReLU
         # Dense(32 -> 1), as (weight^T, bias) pairs; with the paper's input (F = 1, the scaled turn) the first
-        # layer is a broadcast product, and the kernels take it; with path features (F = 4) PyTorch does.
+        # layer is a broadcast product, which the stage kernel takes; with path features (F = 4) the
+        # stage path embeds in PyTorch, the whole-rollout kernel takes either.
         self.features = model.config.action_features
         w1 = embed[0].weight.detach()
         self.embed1 = (w1[:, 0].clone() if ACTION_FEATURES[self.features] == 1 else w1.t().contiguous(),
@@ -123,8 +124,8 @@ class FastRollout:
         # Which stages the kernels take (their accumulators are at most MAX_WIDTH wide), and the weights'
         # addresses for them, fixed for the life of these tensors.
         narrow = self.embedding <= kernels.MAX_WIDTH and len(self.head1[1]) <= kernels.MAX_WIDTH
-        scalar = self.features == "turn"  # the kernels embed a scalar action
-        self.whole = self.kernels is not None and "rollout" in fused and narrow and hidden <= MAX_HIDDEN and scalar
+        scalar = self.features == "turn"  # the stage kernel embeds a scalar action
+        self.whole = self.kernels is not None and "rollout" in fused and narrow and hidden <= MAX_HIDDEN
         self.fused_embed = (self.kernels is not None and "embed" in fused and self.embedding <= kernels.MAX_WIDTH
                             and not self.whole and scalar)
         self.fused_cell = self.kernels is not None and "step" in fused and not self.whole
@@ -163,8 +164,9 @@ class FastRollout:
         torch.addmm(self.bias, h0, self.w_hh, out=self.bias0[None])
         self.c0[: self.hidden] = c0[0]
         logits = torch.empty(horizon, n)
-        # the kernel divides the actions by TURN_LIMIT (a / 0.5 as the original) as it reads them
-        self.kernels.lstm_rollout(actions.data_ptr(), horizon, 1, TURN_LIMIT, logits.data_ptr(), 1, n, n, horizon,
+        inputs = action_inputs(actions, self.features).contiguous()  # (N, H, F)
+        f = inputs.shape[-1]
+        self.kernels.lstm_rollout(inputs.data_ptr(), horizon * f, f, f, logits.data_ptr(), 1, n, n, horizon,
                                   self.embedding, self.padded, self.hidden, len(self.head1[1]),
                                   self.c0.data_ptr(), *self.rollout_ptrs)
         return logits.t()

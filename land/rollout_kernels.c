@@ -223,10 +223,11 @@ INLINE void gates_group(float acc[GROUP][4 * LANES], const float *restrict x, lo
     }
 }
 
-/* The action embedding (as embed_rows, the same sums in the same order) of BLOCK rows' actions a into
- * x, feature-major (e, BLOCK): LANES rows at a time across a vector, so that the e sums of a row group
- * are e registers (at e = 16) and the second layer's weights are broadcast. */
-INLINE void embed_block(const float *restrict a, float *restrict x, long e, const float *restrict w1,
+/* The action embedding of BLOCK rows' inputs a into x, feature-major (e, BLOCK): LANES rows at a time
+ * across a vector, so that the e sums of a row group are e registers (at e = 16) and the second
+ * layer's weights are broadcast. a: (f, BLOCK), each step's f inputs (f = 1: the scaled turn, the
+ * same sums in the same order as embed_rows; f = 4: the path features); w1: (f, e) as (in, out). */
+INLINE void embed_block(const float *restrict a, long f, float *restrict x, long e, const float *restrict w1,
                         const float *restrict b1, const float *restrict w2t, const float *restrict b2) {
   for (long r = 0; r < BLOCK; r += LANES) {
     float acc[MAX_EMBEDDING][LANES];
@@ -236,7 +237,12 @@ INLINE void embed_block(const float *restrict a, float *restrict x, long e, cons
     for (long i = 0; i < e; i++) {
       float hid[LANES];
 #pragma omp simd
-      for (long v = 0; v < LANES; v++) hid[v] = relu(a[r + v] * w1[i] + b1[i]);
+      for (long v = 0; v < LANES; v++) hid[v] = a[r + v] * w1[i] + b1[i];
+      for (long q = 1; q < f; q++)
+#pragma omp simd
+        for (long v = 0; v < LANES; v++) hid[v] += a[q * BLOCK + r + v] * w1[q * e + i];
+#pragma omp simd
+      for (long v = 0; v < LANES; v++) hid[v] = relu(hid[v]);
       for (long j = 0; j < e; j++)
 #pragma omp simd
         for (long v = 0; v < LANES; v++) acc[j][v] += hid[v] * w2t[i * e + j];
@@ -268,12 +274,12 @@ INLINE void cell_group(float acc[GROUP][4 * LANES], const float *c_prev, long c_
   }
 }
 
-/* actions: (row r, step k) at actions[r * a_row + k * a_step], divided by divisor here (the model's
- * scaling, a / TURN_LIMIT, the same division as PyTorch's); logits likewise with l_row,
- * l_step; c0: (hidden); panels: (hidden / LANES, e + hidden, 4 LANES); bias, bias0: (hidden / LANES,
+/* actions: the embedding's f inputs of (row r, step k) at actions[r * a_row + k * a_step + q], q < f
+ * (the scaled turn a / TURN_LIMIT, or the path features: land/model.py action_inputs); logits (r, k)
+ * at logits[r * l_row + k * l_step]; c0: (hidden); panels: (hidden / LANES, e + hidden, 4 LANES); bias, bias0: (hidden / LANES,
  * 4 LANES); hidden padded, units the real count (the head reads units of h); the embedding's and the
- * head's weights as embed_actions and lstm_step take them. */
-void lstm_rollout(const float *restrict actions, long a_row, long a_step, float divisor, float *restrict logits,
+ * head's weights as embed_actions and lstm_step take them, the first layer's as (f, e). */
+void lstm_rollout(const float *restrict actions, long a_row, long a_step, long f, float *restrict logits,
                   long l_row,
                   long l_step, long rows, long horizon, long e, long hidden, long units, long mid,
                   const float *restrict c0, const float *restrict panels, const float *restrict bias,
@@ -285,14 +291,17 @@ void lstm_rollout(const float *restrict actions, long a_row, long a_step, float 
   for (long b = 0; b < blocks; b++) {
     const long r0 = b * BLOCK, n = rows - r0 < BLOCK ? rows - r0 : BLOCK;
     /* this step's x (feature-major), h_(k-1) and h_k (alternating), c; rows past n have action 0 */
-    float x[e][BLOCK], h[2][BLOCK][hidden], c[BLOCK][hidden], a[BLOCK], out[BLOCK];
+    float x[e][BLOCK], h[2][BLOCK][hidden], c[BLOCK][hidden], a[f][BLOCK], out[BLOCK];
     for (long k = 0; k < horizon; k++) {
       float(*cur)[hidden] = h[k & 1], (*next)[hidden] = h[(k + 1) & 1];
-      for (long r = 0; r < BLOCK; r++) a[r] = r < n ? actions[(r0 + r) * a_row + k * a_step] / divisor : 0.0f;
-      if (e == 16)
-        embed_block(a, &x[0][0], 16, ew1, eb1, ew2t, eb2);
+      for (long q = 0; q < f; q++)
+        for (long r = 0; r < BLOCK; r++) a[q][r] = r < n ? actions[(r0 + r) * a_row + k * a_step + q] : 0.0f;
+      if (e == 16 && f == 1)  /* constant sizes, for the compiler to unroll */
+        embed_block(&a[0][0], 1, &x[0][0], 16, ew1, eb1, ew2t, eb2);
+      else if (e == 16 && f == 4)
+        embed_block(&a[0][0], 4, &x[0][0], 16, ew1, eb1, ew2t, eb2);
       else
-        embed_block(a, &x[0][0], e, ew1, eb1, ew2t, eb2);
+        embed_block(&a[0][0], f, &x[0][0], e, ew1, eb1, ew2t, eb2);
       for (long u = 0; u < hidden / LANES; u++)
         for (long g = 0; g < BLOCK; g += GROUP) {
           float acc[GROUP][4 * LANES];  /* step 0: x alone, h0's share is in bias0 */

@@ -23,14 +23,16 @@ def test_path_features_follow_the_papers_path_model():
     assert torch.allclose(straight, torch.zeros(4, 4), atol=1e-6)  # straight ahead: no lag, no offset
 
 
-@pytest.mark.parametrize("fused", [True, False, ("step",), ("embed", "step")])
+@pytest.mark.parametrize("fused", [True, False, ("rollout",), ("step",), ("embed", "step")])
 def test_the_planners_rollout_of_a_path_model_equals_the_model(fused):
     torch.manual_seed(0)
     model = M.DisengagementModel(M.ModelConfig(action_features="path")).eval()
     h0, c0 = torch.randn(2, 1, 64)
     actions = torch.rand(3000, 4) - 0.5
     rollout = FastRollout(model, fused)
-    assert "rollout" not in rollout.fused and "embed" not in rollout.fused  # the kernels embed scalars only
+    assert "embed" not in rollout.fused  # the stage kernel embeds scalars only; the whole rollout takes both
+    if (fused is True or (fused and "rollout" in fused)) and rollout.kernels is not None:
+        assert rollout.fused == ("rollout",)
     with torch.no_grad():
         assert torch.allclose(rollout(h0, c0, actions, 1024), model.rollout(h0, c0, actions), atol=1e-5)
 

@@ -100,7 +100,9 @@ def _build_for(march, monkeypatch, tmp_path):
 
 @pytest.mark.parametrize("march", ["native", "haswell", "x86-64"])
 @pytest.mark.parametrize("sizes", [{}, {"lstm": 24, "head": 12, "action_embedding": 8, "horizon": 7},
-                                   {"lstm": 128, "horizon": 1}], ids=["paper", "odd", "widest"])
+                                   {"lstm": 128, "horizon": 1}, {"action_features": "path"},
+                                   {"action_features": "path", "action_embedding": 8, "horizon": 7}],
+                         ids=["paper", "odd", "widest", "path", "path-odd"])
 def test_every_build_of_the_fused_rollout_equals_the_model(march, sizes, monkeypatch, tmp_path):
     lib = _build_for(march, monkeypatch, tmp_path)
     torch.manual_seed(2)
