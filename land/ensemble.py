@@ -106,7 +106,8 @@ def asks_offline(score: np.ndarray, failed: np.ndarray, threshold: float, takeov
     """(requests, disengagements avoided) had the robot asked above `threshold` on a logged drive
     without asking: score[t] for step t, failed[t] if step t's action ended in a disengagement. A
     request at t hands steps t .. t + takeover_steps - 1 to the person, whose driving is taken to
-    avoid a failure in them (the person never failed in the closed-loop check, docs/beyond_the_paper.md)."""
+    avoid a failure in them. An upper bound: in the closed-loop study the person, handed the robot
+    late (at the edge already), failed 1-21 times per drive (docs/beyond_the_paper.md)."""
     requests = avoided = 0
     t, n = 0, len(score)
     while t < n:
