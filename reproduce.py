@@ -8,9 +8,10 @@
    the paper, where "we used both LaND and the imitation learning and reinforcement learning
    comparison methods to gather data".
 2. Each method is trained on all of it, once per training seed.
-3. Table I and Fig. 7: each on 2.3 km of never-before-seen sidewalks (test scenes).
-4. Table II: LaND drives 1.3 km of new sidewalk while its data is recorded, is finetuned on that
-   data, and drives the same 1.3 km again.
+3. Table I and Fig. 7: each on 4.6 km of never-before-seen sidewalks (test scenes), twice the
+   paper's 2.3 km, so that the 95% intervals printed beside them can separate the methods.
+4. Table II: LaND drives 2.6 km of new sidewalk (the paper: 1.3) while its data is recorded, is
+   finetuned on that data, and drives the same 2.6 km again.
 
 Writes results/NAME/: results.json, table1.md, table2.md, fig7.png, and the times. Every stage is
 one of the project's scripts, run in-process (its command line is printed); a stage whose output
@@ -62,7 +63,7 @@ class Scale:
 
 PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7},
               steps={"land": 8000, "bc": 3000, "kendall": 1500}, rl_steps=10000, finetune_steps=1000,
-              batch_size=64, seeds=3, table1_km=2.3, table2_km=1.3, num_samples=8192)
+              batch_size=64, seeds=3, table1_km=4.6, table2_km=2.6, num_samples=8192)  # test km: twice the paper's
 QUICK = Scale(random_km=1.0, collect_km={"land": 0.3, "bc": 0.2, "kendall": 0.2},
               steps={"land": 800, "bc": 300, "kendall": 300}, rl_steps=2000, finetune_steps=150,
               batch_size=32, seeds=3, table1_km=0.3, table2_km=0.2, num_samples=1024)

@@ -71,6 +71,8 @@ def main() -> None:
     p.add_argument("--encoder", default="small_cnn", help="small_cnn (the CPU default) or mobilenet_v2")
     p.add_argument("--num-samples", "--samples", dest="samples", type=int, default=PlannerConfig.num_samples,
                    help="N, sampled action sequences (land/planner.py)")
+    p.add_argument("--action-features", default="path", choices=["path", "turn"],
+                   help="the action embedding's input: path (train.py's default) or turn (the paper's)")
     p.add_argument("--repeats", type=int, default=50, help="timed planning steps")
     p.add_argument("--chunk", type=int, default=PlannerConfig.chunk, help="samples per rollout chunk")
     p.add_argument("--no-fused-kernels", dest="fused", action="store_false",
@@ -78,7 +80,7 @@ def main() -> None:
     args = p.parse_args()
     print(describe("torch", "numpy"), f"; torch threads {torch.get_num_threads()}")
     torch.manual_seed(0)
-    model = DisengagementModel(ModelConfig(encoder=args.encoder)).eval()
+    model = DisengagementModel(ModelConfig(encoder=args.encoder, action_features=args.action_features)).eval()
     planner = Planner(model, PlannerConfig(num_samples=args.samples, chunk=args.chunk, fused=args.fused))
     # the other rollout: PyTorch ops if the planner's uses the kernels, else every stage fused
     other = FastRollout(model, not planner.rollout.fused)
