@@ -37,13 +37,14 @@ class Scale:
     num_samples: int  # planner samples N
     colour_jitter: float = 0.0  # train.py --colour-jitter
     rounds: int = 1  # Alg. 1's rounds of driving with LaND, recording and retraining, land_km each
-    lr: float = 1e-4  # train.py --lr (paper: 1e-4)
+    lr: float = 1e-4  # train.py --lr of the first model (paper: 1e-4)
+    retrain_lr: float = 1e-4  # and of each retraining
 
 
 PAPER = Scale(random_km=6.0, straight_km=3.0, noisy_km=0.0, land_km=8.4, steps=6000, retrain_steps=3000, batch_size=64,
               eval_km=2.3, num_samples=8192)  # 17.4 km of data, as the paper's dataset
 QUICK = Scale(random_km=10.0, straight_km=1.0, noisy_km=0.0, land_km=0.3, steps=4000, retrain_steps=500,
-              batch_size=32, eval_km=0.6, num_samples=1024)  # about 4 min on 2 cores: docs/quick_experiments.md
+              batch_size=32, eval_km=0.6, num_samples=1024, lr=3e-4)  # 15 min on 2 cores: docs/quick_experiments.md
 
 
 def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: int = 0) -> None:
@@ -58,8 +59,8 @@ def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: 
                                         "--out", str(out)], out, fresh)
         bootstrap.append(str(out))
     first = runs / "land_round0"
-    jitter = ["--colour-jitter", str(s.colour_jitter), "--lr", str(s.lr)]
-    step("train", train.main, ["--data", *bootstrap, *jitter, "--steps", str(s.steps),
+    jitter = ["--colour-jitter", str(s.colour_jitter)]
+    step("train", train.main, ["--data", *bootstrap, *jitter, "--lr", str(s.lr), "--steps", str(s.steps),
                                "--batch-size", str(s.batch_size),
                                "--eval-every", str(max(s.steps // 6, 1)), "--seed", str(seed), "--out", str(first),
                                "--overwrite"], first / "model.safetensors", fresh)
@@ -71,7 +72,8 @@ def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: 
                                        "--num-samples", str(s.num_samples), "--out", str(land_data)], land_data, fresh)
         datasets = [*datasets, str(land_data)]
         retrained = runs / f"land_round{r}"
-        step("train", train.main, ["--data", *datasets, *jitter, "--init", str(model / "model.safetensors"),
+        step("train", train.main, ["--data", *datasets, *jitter, "--lr", str(s.retrain_lr),
+                                   "--init", str(model / "model.safetensors"),
                                    "--steps", str(s.retrain_steps), "--batch-size", str(s.batch_size),
                                    "--eval-every", str(max(s.retrain_steps // 3, 1)), "--seed", str(seed),
                                    "--out", str(retrained), "--overwrite"], retrained / "model.safetensors", fresh)
