@@ -171,6 +171,8 @@ def table1(results: dict, s: Scale) -> str:
     rows.append(f"\nLaND / next best: {land / best_other:.1f}x (paper: 6.5x); LaND / straight ahead: "
                 f"{land / (straight['average_m'] or np.nan):.1f}x; on {s.table1_km:g} km of test sidewalks per "
                 f"method and seed, {s.seeds} training seeds.")
+    if s.seeds == 1:
+        rows.append("One training seed: the intervals hold the test drive's luck, not training's spread.")
     for m in ("bc", "kendall"):
         lo, hi = interval(replicates["land"] / replicates[m])
         verdict = "above it with 95% confidence" if lo > 1 else "not above it with 95% confidence"
@@ -194,7 +196,8 @@ def table2(results: dict, s: Scale) -> str:
             f"| LaND with finetuning | {after[0]:.1f} +- {after[1]:.1f} | {a_lo:.1f} - {a_hi:.1f} | "
             f"{PAPER_TABLE2[1]} |\n\n"
             f"After / before: {np.mean(ratios):.2f}x mean over seeds (paper: 2.2x), 95% interval of the ratio of "
-            f"the means {r_lo:.2f}x - {r_hi:.2f}x; {s.table2_km:g} km of new sidewalk, {s.seeds} training seeds.\n")
+            f"the means {r_lo:.2f}x - {r_hi:.2f}x; {s.table2_km:g} km of new sidewalk, {s.seeds} training seeds"
+            + (" (one: the intervals hold the test drive's luck, not training's spread).\n" if s.seeds == 1 else ".\n"))
 
 
 def fig7(results: dict, s: Scale, path: Path):
