@@ -41,9 +41,12 @@ def test_the_bootstrap_interval_covers_the_seeds_spread_and_pairs_seeds():
     assert 40 < lo < 50 < hi < 60  # 1200 trajectories of mean 50: a few metres either side
     lo_apart, hi_apart = interval(r_apart)
     assert hi_apart - lo_apart > 3 * (hi - lo)  # seeds that disagree widen it: the seeds are resampled
-    # The same seed draws the same seeds in every replicate: a run against itself has ratio 1 only then.
-    assert np.allclose(r_apart / bootstrap_average(apart), 1.0)
-    assert not np.allclose(r_apart / bootstrap_average(apart, seed=1), 1.0)
+    # The same seed draws the same seeds in each replicate (Table II's before and after are paired):
+    # seeds whose every trajectory is k + 1 m, against the same seeds at twice that, give exactly 2.
+    before = [[{"metres": k + 1.0, "disengaged": True}] * 5 for k in range(3)]
+    after = [[{"metres": 2 * (k + 1.0), "disengaged": True}] * 7 for k in range(3)]
+    assert np.allclose(bootstrap_average(after, seed=3) / bootstrap_average(before, seed=3), 2.0)
+    assert not np.allclose(bootstrap_average(after, seed=4) / bootstrap_average(before, seed=3), 2.0)
     no_disengagement = [[{"metres": 30.0, "disengaged": False}]] * 2
     assert np.all(bootstrap_average(no_disengagement, reps=10) == 30.0)  # counted as one: a lower bound
 
