@@ -10,6 +10,7 @@ already exists is skipped (delete it, or pass --fresh, to redo it).
 """
 
 import argparse
+import os
 import sys
 import time
 from dataclasses import dataclass, replace
@@ -18,10 +19,11 @@ from pathlib import Path
 import collect
 import evaluate
 import train
-from land.stages import SEED_STRIDE, step
+from land.stages import SEED_STRIDE, run_chains, step
 from sim2d import TEST_SEED_BASE
 
 TRAIN_SEEDS = {"random": 1_000, "straight": 20_000, "noisy": 30_000, "land": 40_000}  # first scenes, < TEST_SEED_BASE
+PART_STRIDE = 500  # scenes between the parts of a bootstrap collection (a part of 10 km drives 40)
 
 
 @dataclass
@@ -39,25 +41,36 @@ class Scale:
     rounds: int = 1  # Alg. 1's rounds of driving with LaND, recording and retraining, land_km each
     lr: float = 1e-4  # train.py --lr of the first model (paper: 1e-4)
     retrain_lr: float = 1e-4  # and of each retraining
+    random_parts: int = 1  # the random data as this many datasets, on scenes PART_STRIDE apart, collected side by side
 
 
 PAPER = Scale(random_km=6.0, straight_km=3.0, noisy_km=0.0, land_km=8.4, steps=6000, retrain_steps=3000, batch_size=64,
               eval_km=2.3, num_samples=8192)  # 17.4 km of data, as the paper's dataset
 QUICK = Scale(random_km=10.0, straight_km=1.0, noisy_km=0.0, land_km=0.3, steps=4000, retrain_steps=500,
-              batch_size=32, eval_km=0.6, num_samples=1024, lr=3e-4)  # 15 min on 2 cores: docs/quick_experiments.md
+              batch_size=32, eval_km=0.6, num_samples=1024, lr=3e-4, random_parts=2)  # docs/quick_experiments.md
 
 
-def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: int = 0) -> None:
+def bootstrap_chains(s: Scale, data: Path, seed: int) -> list[list[tuple]]:
+    """Alg. 1's first data, one collection a chain: the random policy's in random_parts parts (the
+    writer is single-threaded), then the straight and noisy policies'."""
+    parts = [("random", s.random_km / s.random_parts, TRAIN_SEEDS["random"] + PART_STRIDE * i,
+              f"round0_random_part{i}" if s.random_parts > 1 else "round0_random") for i in range(s.random_parts)]
+    chains = []
+    for policy, km, first, name in [*parts, ("straight", s.straight_km, TRAIN_SEEDS["straight"], "round0_straight"),
+                                    ("noisy", s.noisy_km, TRAIN_SEEDS["noisy"], "round0_noisy")]:
+        if km > 0:
+            out = data / name
+            chains.append([("collect", ["--sim", "--policy", policy, "--km", str(km),
+                                        "--seed", str(first + SEED_STRIDE * seed), "--out", str(out)], out)])
+    return chains
+
+
+def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: int = 0, jobs: int = 1) -> None:
     s = scale
     scenes = {policy: str(first + SEED_STRIDE * seed) for policy, first in TRAIN_SEEDS.items()}
-    bootstrap = []
-    for policy, km in [("random", s.random_km), ("straight", s.straight_km), ("noisy", s.noisy_km)]:
-        if km <= 0:
-            continue
-        out = data / f"round0_{policy}"
-        step("collect", collect.main, ["--sim", "--policy", policy, "--km", str(km), "--seed", scenes[policy],
-                                        "--out", str(out)], out, fresh)
-        bootstrap.append(str(out))
+    chains = bootstrap_chains(s, data, seed)
+    run_chains(chains, fresh, jobs)
+    bootstrap = [str(chain[0][2]) for chain in chains]
     first = runs / "land_round0"
     jitter = ["--colour-jitter", str(s.colour_jitter)]
     step("train", train.main, ["--data", *bootstrap, *jitter, "--lr", str(s.lr), "--steps", str(s.steps),
@@ -93,6 +106,8 @@ def main(argv=None) -> int:
     p.add_argument("--name", help="where to write: data/NAME, runs/NAME, results/NAME (default alg1[_quick][_seedK])")
     p.add_argument("--seed", type=int, default=0, choices=range(10), metavar="K",
                    help=f"0-9: moves every training and test scene by K x {SEED_STRIDE} and seeds the training")
+    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                   help="worker processes for the bootstrap collections, side by side (the data do not depend on it)")
     p.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE",
                    help="change fields of the scale for an experiment, e.g. --set rounds=4 eval_km=0.6 "
                         f"(fields: {', '.join(Scale.__dataclass_fields__)})")
@@ -104,7 +119,9 @@ def main(argv=None) -> int:
         p.error(f"--set takes FIELD=VALUE with a field of the scale ({e})")
     name = args.name or ("alg1_quick" if args.quick else "alg1") + (f"_seed{args.seed}" if args.seed else "")
     start = time.monotonic()
-    run(scale, Path("data") / name, Path("runs") / name, Path("results") / name, args.fresh, args.seed)
+    if args.jobs < 1:
+        p.error("--jobs must be >= 1")
+    run(scale, Path("data") / name, Path("runs") / name, Path("results") / name, args.fresh, args.seed, args.jobs)
     print(f"\nAlgorithm 1 done in {(time.monotonic() - start) / 60:.1f} min: results/{name}/table.md, fig7.png")
     return 0
 

@@ -22,29 +22,23 @@ worker processes, each with cores / N of torch's threads.
 
 import argparse
 import json
-import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
 import collect
-import evaluate
-import train
 from land import report
 from land.metrics import bootstrap_average, interval
-from land.stages import step
+from land.stages import run_chains, step
 from sim2d import TEST_SEED_BASE
 
 PAPER_TABLE1 = {"bc": 13.4, "kendall": 2.0, "land": 87.5}  # m, real robot, 2.3 km
 PAPER_TABLE2 = (101.2, 218.3)  # m, LaND before and after finetuning, 1.3 km
 TABLE2_SEED = 200_000  # "new sidewalk": test scenes not used by Table I
 NAMES = {"land": "LaND (ours)", "bc": "Behavioural cloning", "kendall": "Kendall et al."}
-SCRIPTS = {"collect": collect, "train": train, "evaluate": evaluate}  # a stage's name is its script's
 
 
 @dataclass
@@ -89,35 +83,6 @@ def train_argv(method: str, data: list[str], out: Path, s: Scale, seed: int, ini
 def evaluate_argv(policies: list[str], km: float, seed: int, out: Path, s: Scale) -> list[str]:
     return ["--sim", "--policy", *policies, "--km", str(km), "--seed", str(seed), "--num-samples",
             str(s.num_samples), "--out", str(out), "--overwrite"]
-
-
-def run_chain(chain: list[tuple], fresh: bool) -> None:
-    """Stages (name, argv, output) one after another, in this process."""
-    for name, argv, output in chain:
-        step(name, SCRIPTS[name].main, argv, output, fresh)
-
-
-def use_share_of_cores(jobs: int) -> None:
-    import torch
-
-    torch.set_num_threads(max(1, (os.cpu_count() or 1) // jobs))
-
-
-def run_chains(chains: list[list[tuple]], fresh: bool, jobs: int) -> None:
-    """Independent chains of stages: in order in this process (jobs 1), or in `jobs` worker processes."""
-    if jobs == 1 or len(chains) == 1:
-        for chain in chains:
-            run_chain(chain, fresh)
-        return
-    with ProcessPoolExecutor(min(jobs, len(chains)), mp_context=get_context("spawn"),
-                             initializer=use_share_of_cores, initargs=(jobs,)) as pool:
-        futures = [pool.submit(run_chain, chain, fresh) for chain in chains]
-        try:
-            for f in futures:
-                f.result()  # a failed stage's SystemExit comes back here
-        except BaseException:
-            pool.shutdown(cancel_futures=True)  # the chains running finish; none starts
-            raise
 
 
 def collect_data(s: Scale, data: Path, runs: Path, fresh: bool, jobs: int = 1) -> list[str]:

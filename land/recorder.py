@@ -77,6 +77,7 @@ from .dataset import (
     unfinished_segments,
     write_segment,
 )
+from . import image_stats
 from .spec import FPS
 
 # lerobot's stats take a histogram of next.done and the intervention flags, and numpy says once
@@ -267,6 +268,7 @@ class Recorder:
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         quiet_datasets()
+        image_stats.install()  # exact image statistics (lerobot 0.4.4's std is 0), at a fraction of the cost
         _recover(self.root)
         if self.root.exists() and not resume:
             raise DatasetError(f"{self.root} already exists: pass --resume to append to it, or choose another path")

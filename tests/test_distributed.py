@@ -15,6 +15,7 @@ import torch
 from safetensors.torch import load_file
 
 import reproduce
+from land import stages
 import train
 from land import model as M
 from tests.conftest import ROOT
@@ -90,15 +91,15 @@ def test_reproduce_jobs_runs_independent_stages_in_workers(tmp_path):
         return [[("evaluate", reproduce.evaluate_argv(["straight"], 0.03, seed, where / f"s{seed}", reproduce.TINY),
                   where / f"s{seed}" / "results.json")] for seed in (100_000, 100_001)]
 
-    reproduce.run_chains(chains(tmp_path / "serial"), fresh=False, jobs=1)
-    reproduce.run_chains(chains(tmp_path / "parallel"), fresh=False, jobs=2)
+    stages.run_chains(chains(tmp_path / "serial"), fresh=False, jobs=1)
+    stages.run_chains(chains(tmp_path / "parallel"), fresh=False, jobs=2)
     for seed in ("s100000", "s100001"):
         a, b = (json.loads((tmp_path / k / seed / "results.json").read_text()) for k in ("serial", "parallel"))
         assert a == b and a[0]["distance_m"] > 0
     bad = chains(tmp_path / "bad")
     bad[1][0][1][bad[1][0][1].index("--km") + 1] = "nan"
     with pytest.raises(SystemExit) as e:  # evaluate.py's own flag check, from the worker
-        reproduce.run_chains(bad, fresh=False, jobs=2)
+        stages.run_chains(bad, fresh=False, jobs=2)
     assert e.value.code not in (0, None)
     with pytest.raises(SystemExit):
         reproduce.main(["--tiny", "--jobs", "0", "--root", str(tmp_path)])

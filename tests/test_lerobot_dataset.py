@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import collect
+from land import image_stats
 from land import recorder as recorder_module
 from land.dataset import (
     FEATURE_DOCS,
@@ -108,6 +109,27 @@ def test_reward_done_and_intervention_as_lerobot_reads_them(recorded):
     table = _lerobot(root).hf_dataset.with_format("numpy")[:]
     assert table["intervention"].tolist() == done.tolist() and table["next.done"].tolist() == done.tolist()
     assert (table["reason"][done] == REASON_STREET).all() and (table["reason"][~done] == 0).all()
+
+
+def test_image_statistics_are_the_pixels_own_not_lerobot_0_4_4s_zero_std(recorded):
+    """stats.json's image mean and std are those of every pixel the dataset holds (lerobot 0.4.4's
+    own function gives std 0: uint8 overflow, lerobot #3682); each episode's quantiles are numpy's."""
+    from lerobot.datasets.compute_stats import DEFAULT_QUANTILES, get_feature_stats
+
+    root, _ = recorded
+    pixels = np.stack([_image(k) for k in range(sum(n for n, _ in PLAN))]).reshape(-1, 3) / 255.0
+    stats = _lerobot(root).meta.stats["observation.image"]
+    assert np.allclose(np.ravel(stats["mean"]), pixels.mean(0), atol=1e-6)
+    assert np.allclose(np.ravel(stats["std"]), pixels.std(0), atol=1e-6)
+    assert np.ravel(stats["min"]).tolist() == (pixels.min(0)).tolist()
+    assert np.ravel(stats["max"]).tolist() == (pixels.max(0)).tolist()
+    episode = np.stack([_image(k) for k in range(5)]).transpose(0, 3, 1, 2)  # (N, C, H, W) as lerobot samples
+    ours = image_stats.image_stats(episode, DEFAULT_QUANTILES)
+    by_channel = episode.transpose(1, 0, 2, 3).reshape(3, -1)
+    for q in DEFAULT_QUANTILES:
+        assert np.allclose(ours[f"q{int(q * 100):02d}"].ravel(), np.quantile(by_channel, q, axis=1) / 255.0)
+    lerobots = get_feature_stats(episode, (0, 2, 3), keepdims=True)
+    assert np.ravel(lerobots["std"]).max() < 0.01 < ours["std"].min()  # the bug this replaces, still in 0.4.4
 
 
 def test_info_json_names_the_reasons_and_the_schema_and_the_card_explains_every_feature(recorded):

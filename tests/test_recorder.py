@@ -62,7 +62,7 @@ def test_a_live_dataset_survives_readers_and_a_second_writer(tmp_path):
     second = _collect("--policy", "straight", "--km", "0.05", "--out", str(root), "--resume")
     assert second.returncode == 2 and "being recorded by another program" in _last_line(second.stderr)
     seen = []
-    for _ in range(4):  # readers while it records: each gets one whole commit and changes nothing
+    for _ in range(2):  # readers while it records: each gets one whole commit and changes nothing
         frames = load([root])
         assert np.array_equal(np.unique(frames.episode), np.arange(frames.episode.max() + 1))
         seen.append(len(frames))

@@ -90,7 +90,7 @@ def test_algorithm1_passes_overwrite_to_the_stages_it_redoes(tmp_path, monkeypat
     for module in (collect, train, evaluate):
         monkeypatch.setattr(module, "main", fake(module.__name__, module.parse_args))
     algorithm1.run(algorithm1.QUICK, tmp_path / "data", tmp_path / "runs", tmp_path / "results", fresh=True)
-    assert [script for script, _ in seen] == ["collect", "collect", "train", "collect", "train", "evaluate"]
+    assert [script for script, _ in seen] == ["collect"] * 3 + ["train", "collect", "train", "evaluate"]
     assert all(args.overwrite for script, args in seen if script != "collect")
 
 
@@ -113,11 +113,13 @@ def test_algorithm1_seed_and_set_move_the_scenes_and_change_the_scale(tmp_path, 
     for module in (collect, train, evaluate):
         monkeypatch.setattr(module, "main", fake(module))
     monkeypatch.chdir(tmp_path)
-    assert algorithm1.main(["--quick", "--seed", "2", "--set", "rounds=2", "noisy_km=0.2"]) == 0
+    assert algorithm1.main(["--quick", "--seed", "2", "--set", "rounds=2", "noisy_km=0.2", "--jobs", "1"]) == 0
     scripts = [script for script, _ in seen]
-    assert scripts == ["collect"] * 3 + ["train"] + ["collect", "train"] * 2 + ["evaluate"]
+    assert scripts == ["collect"] * 4 + ["train"] + ["collect", "train"] * 2 + ["evaluate"]
     first_scenes = [args.seed for script, args in seen if script == "collect"]
-    assert first_scenes == [3000, 22000, 32000, 42000, 42100]  # every band moved by 2 x 1000; rounds apart
+    # every band moved by 2 x 1000; the random data's two parts 500 scenes apart; rounds 100 apart
+    assert first_scenes == [3000, 3500, 22000, 32000, 42000, 42100]
+    assert [args.km for script, args in seen if script == "collect"][:2] == [5.0, 5.0]  # QUICK's 10 km in two
     assert [args.seed for script, args in seen if script == "evaluate"] == [102000]
     assert {args.seed for script, args in seen if script == "train"} == {2}
     for bad in (["--set", "rounds"], ["--set", "rounds=two"], ["--set", "nonsense=1"]):
