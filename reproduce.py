@@ -1,7 +1,7 @@
 """Section IV of the paper in the simulator: Table I, Fig. 7 and Table II, with both baselines.
 
     python reproduce.py            # the paper's scale: 17.4 km of data, 3 training seeds (about 3 h on 2 CPU cores)
-    python reproduce.py --quick    # the same, small (< 10 min)
+    python reproduce.py --quick    # the same, small: checks the pipeline (11 min; too small for LaND to learn)
 
 1. Data, shared by every method (about 17.4 km, as the paper's): a uniformly random policy
    bootstraps; LaND, behavioural cloning and Kendall et al. trained on it then collect more, as in
@@ -186,7 +186,8 @@ def fig7(results: dict, s: Scale, path: Path):
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     scale = p.add_mutually_exclusive_group()
-    scale.add_argument("--quick", action="store_true", help="small scale, under 10 minutes")
+    scale.add_argument("--quick", action="store_true", help="small scale, about 11 minutes on 2 cores: checks the "
+                       "pipeline (LaND does not learn at this size; algorithm1.py --quick does)")
     scale.add_argument("--tiny", action="store_true", help="the tests' scale: every artefact, in about a minute")
     p.add_argument("--fresh", action="store_true", help="redo every stage, even where its output exists")
     p.add_argument("--seeds", type=int, help="training seeds (default: the scale's, 3 at the paper's)")
