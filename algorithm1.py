@@ -118,9 +118,9 @@ def main(argv=None) -> int:
     except (ValueError, TypeError, AttributeError) as e:
         p.error(f"--set takes FIELD=VALUE with a field of the scale ({e})")
     name = args.name or ("alg1_quick" if args.quick else "alg1") + (f"_seed{args.seed}" if args.seed else "")
-    start = time.monotonic()
     if args.jobs < 1:
         p.error("--jobs must be >= 1")
+    start = time.monotonic()
     run(scale, Path("data") / name, Path("runs") / name, Path("results") / name, args.fresh, args.seed, args.jobs)
     print(f"\nAlgorithm 1 done in {(time.monotonic() - start) / 60:.1f} min: results/{name}/table.md, fig7.png")
     return 0

@@ -15,9 +15,9 @@ import torch
 from safetensors.torch import load_file
 
 import reproduce
-from land import stages
 import train
 from land import model as M
+from land import stages
 from tests.conftest import ROOT
 
 

@@ -122,7 +122,7 @@ def test_algorithm1_seed_and_set_move_the_scenes_and_change_the_scale(tmp_path, 
     assert [args.km for script, args in seen if script == "collect"][:2] == [5.0, 5.0]  # QUICK's 10 km in two
     assert [args.seed for script, args in seen if script == "evaluate"] == [102000]
     assert {args.seed for script, args in seen if script == "train"} == {2}
-    for bad in (["--set", "rounds"], ["--set", "rounds=two"], ["--set", "nonsense=1"]):
+    for bad in (["--set", "rounds"], ["--set", "rounds=two"], ["--set", "nonsense=1"], ["--jobs", "0"]):
         with pytest.raises(SystemExit) as e:
             algorithm1.main(["--quick", *bad])
         assert e.value.code == 2
