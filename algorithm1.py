@@ -67,10 +67,9 @@ def bootstrap_chains(s: Scale, data: Path, seed: int) -> list[list[tuple]]:
 
 def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: int = 0, jobs: int = 1) -> None:
     s = scale
-    scenes = {policy: str(first + SEED_STRIDE * seed) for policy, first in TRAIN_SEEDS.items()}
     chains = bootstrap_chains(s, data, seed)
     run_chains(chains, fresh, jobs)
-    bootstrap = [str(chain[0][2]) for chain in chains]
+    bootstrap = [str(output) for [(_, _, output)] in chains]  # each chain is one collection
     first = runs / "land_round0"
     jitter = ["--colour-jitter", str(s.colour_jitter)]
     step("train", train.main, ["--data", *bootstrap, *jitter, "--lr", str(s.lr), "--steps", str(s.steps),
@@ -81,7 +80,7 @@ def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: 
     for r in range(1, s.rounds + 1):  # Alg. 1: drive with the latest model, record, retrain on everything
         land_data = data / f"round{r}_land"
         step("collect", collect.main, ["--sim", "--policy", "land", "--checkpoint", str(model / "model.safetensors"),
-                                       "--km", str(s.land_km), "--seed", str(int(scenes["land"]) + 100 * (r - 1)),
+                                       "--km", str(s.land_km), "--seed", str(TRAIN_SEEDS["land"] + SEED_STRIDE * seed + 100 * (r - 1)),
                                        "--num-samples", str(s.num_samples), "--out", str(land_data)], land_data, fresh)
         datasets = [*datasets, str(land_data)]
         retrained = runs / f"land_round{r}"
