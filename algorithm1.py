@@ -9,7 +9,6 @@ before it runs, so this file is also the documented sequence of commands. A stag
 already exists is skipped (delete it, or pass --fresh, to redo it).
 """
 
-import argparse
 import os
 import sys
 import time
@@ -19,6 +18,9 @@ from pathlib import Path
 import collect
 import evaluate
 import train
+from land import config, flags
+from land.config import option
+from land.planner import PlannerConfig
 from land.stages import SEED_STRIDE, run_chains, step
 from sim2d import TEST_SEED_BASE
 
@@ -60,8 +62,8 @@ def bootstrap_chains(s: Scale, data: Path, seed: int) -> list[list[tuple]]:
                                     ("noisy", s.noisy_km, TRAIN_SEEDS["noisy"], "round0_noisy")]:
         if km > 0:
             out = data / name
-            chains.append([("collect", ["--sim", "--policy", policy, "--km", str(km),
-                                        "--seed", str(first + SEED_STRIDE * seed), "--out", str(out)], out)])
+            chains.append([(collect.CollectConfig(sim=True, policy=policy, km=km, seed=first + SEED_STRIDE * seed,
+                                                  out=str(out)), out)])
     return chains
 
 
@@ -69,56 +71,60 @@ def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: 
     s = scale
     chains = bootstrap_chains(s, data, seed)
     run_chains(chains, fresh, jobs)
-    bootstrap = [str(output) for [(_, _, output)] in chains]  # each chain is one collection
+    bootstrap = [stage.out for [(stage, _)] in chains]  # each chain is one collection
     first = runs / "land_round0"
-    jitter = ["--colour-jitter", str(s.colour_jitter)]
-    step("train", train.main, ["--data", *bootstrap, *jitter, "--lr", str(s.lr), "--steps", str(s.steps),
-                               "--batch-size", str(s.batch_size),
-                               "--eval-every", str(max(s.steps // 6, 1)), "--seed", str(seed), "--out", str(first),
-                               "--overwrite"], first / "model.safetensors", fresh)
+    step(train.TrainConfig(data=bootstrap, colour_jitter=s.colour_jitter, lr=s.lr, steps=s.steps,
+                           batch_size=s.batch_size, eval_every=max(s.steps // 6, 1), seed=seed, out=str(first),
+                           overwrite=True), first / "model.safetensors", fresh)
+    planner = PlannerConfig(num_samples=s.num_samples)
     datasets, model = bootstrap, first
     for r in range(1, s.rounds + 1):  # Alg. 1: drive with the latest model, record, retrain on everything
         land_data = data / f"round{r}_land"
-        step("collect", collect.main, ["--sim", "--policy", "land", "--checkpoint", str(model / "model.safetensors"),
-                                       "--km", str(s.land_km), "--seed", str(TRAIN_SEEDS["land"] + SEED_STRIDE * seed + 100 * (r - 1)),
-                                       "--num-samples", str(s.num_samples), "--out", str(land_data)], land_data, fresh)
+        step(collect.CollectConfig(sim=True, policy=f"land={model / 'model.safetensors'}", km=s.land_km,
+                                   seed=TRAIN_SEEDS["land"] + SEED_STRIDE * seed + 100 * (r - 1), planner=planner,
+                                   out=str(land_data)), land_data, fresh)
         datasets = [*datasets, str(land_data)]
         retrained = runs / f"land_round{r}"
-        step("train", train.main, ["--data", *datasets, *jitter, "--lr", str(s.retrain_lr),
-                                   "--init", str(model / "model.safetensors"),
-                                   "--steps", str(s.retrain_steps), "--batch-size", str(s.batch_size),
-                                   "--eval-every", str(max(s.retrain_steps // 3, 1)), "--seed", str(seed),
-                                   "--out", str(retrained), "--overwrite"], retrained / "model.safetensors", fresh)
+        step(train.TrainConfig(data=datasets, colour_jitter=s.colour_jitter, lr=s.retrain_lr,
+                               init=str(model / "model.safetensors"), steps=s.retrain_steps, batch_size=s.batch_size,
+                               eval_every=max(s.retrain_steps // 3, 1), seed=seed, out=str(retrained),
+                               overwrite=True), retrained / "model.safetensors", fresh)
         model = retrained
     final = model
-    step("evaluate", evaluate.main, ["--sim", "--policy", "straight", "random", "scripted",
-                                     f"land={first / 'model.safetensors'}", f"land={final / 'model.safetensors'}",
-                                     "--km", str(s.eval_km), "--num-samples", str(s.num_samples),
-                                     "--seed", str(TEST_SEED_BASE + SEED_STRIDE * seed),
-                                     "--out", str(results), "--overwrite"], results / "results.json", fresh)
+    step(evaluate.EvaluateConfig(sim=True, policy=["straight", "random", "scripted", f"land={first / 'model.safetensors'}",
+                                                  f"land={final / 'model.safetensors'}"],
+                                 km=s.eval_km, planner=planner, seed=TEST_SEED_BASE + SEED_STRIDE * seed,
+                                 out=str(results), overwrite=True), results / "results.json", fresh)
+
+
+@dataclass
+class Algorithm1Config:
+    quick: bool = option(False, "the CI-sized variant: minutes on a CPU")
+    fresh: bool = option(False, "redo every stage, even where its output exists")
+    name: str | None = option(None, "where to write: data/NAME, runs/NAME, results/NAME (default "
+                                    "alg1[_quick][_seedK])")
+    seed: int = option(0, f"0-9: moves every training and test scene by K x {SEED_STRIDE} and seeds the training",
+                       rule=(lambda v: 0 <= v <= 9, "in 0-9"), metavar="K")
+    jobs: int = option(min(2, os.cpu_count() or 1), "worker processes for the bootstrap collections, side by side "
+                                                    "(the data do not depend on it)", rule=flags.at_least(1))
+    set: list[str] = option([], "change fields of the scale for an experiment, e.g. --set rounds=4 eval_km=0.6 "
+                                f"(fields: {', '.join(Scale.__dataclass_fields__)})", metavar="FIELD=VALUE")
+
+    def scale(self) -> Scale:
+        scale = QUICK if self.quick else PAPER
+        try:
+            return replace(scale, **{k: type(getattr(scale, k))(v) for k, v in (f.split("=", 1) for f in self.set)})
+        except (ValueError, TypeError, AttributeError) as e:
+            raise ValueError(f"--set takes FIELD=VALUE with a field of the scale ({e})") from None
+
+    def validate(self) -> None:
+        self.scale()
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--quick", action="store_true", help="the CI-sized variant: minutes on a CPU")
-    p.add_argument("--fresh", action="store_true", help="redo every stage, even where its output exists")
-    p.add_argument("--name", help="where to write: data/NAME, runs/NAME, results/NAME (default alg1[_quick][_seedK])")
-    p.add_argument("--seed", type=int, default=0, choices=range(10), metavar="K",
-                   help=f"0-9: moves every training and test scene by K x {SEED_STRIDE} and seeds the training")
-    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
-                   help="worker processes for the bootstrap collections, side by side (the data do not depend on it)")
-    p.add_argument("--set", nargs="+", default=[], metavar="FIELD=VALUE",
-                   help="change fields of the scale for an experiment, e.g. --set rounds=4 eval_km=0.6 "
-                        f"(fields: {', '.join(Scale.__dataclass_fields__)})")
-    args = p.parse_args(argv)
-    scale = QUICK if args.quick else PAPER
-    try:
-        scale = replace(scale, **{k: type(getattr(scale, k))(v) for k, v in (f.split("=", 1) for f in args.set)})
-    except (ValueError, TypeError, AttributeError) as e:
-        p.error(f"--set takes FIELD=VALUE with a field of the scale ({e})")
+    args = config.parse(Algorithm1Config, argv, __doc__)
+    scale = args.scale()
     name = args.name or ("alg1_quick" if args.quick else "alg1") + (f"_seed{args.seed}" if args.seed else "")
-    if args.jobs < 1:
-        p.error("--jobs must be >= 1")
     start = time.monotonic()
     run(scale, Path("data") / name, Path("runs") / name, Path("results") / name, args.fresh, args.seed, args.jobs)
     print(f"\nAlgorithm 1 done in {(time.monotonic() - start) / 60:.1f} min: results/{name}/table.md, fig7.png")

@@ -11,59 +11,62 @@ seconds (land/recorder.py). One program records into a dataset at a time; --resu
 scene after the last one recorded, with fresh randomness.
 """
 
-import argparse
 import math
 import sys
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from land import flags, jackal, planner, sim, viewer
+from land import config, drive, flags
+from land.config import nested, option
 from land.dataset import DatasetError, push_to_hub, scene_seeds
-from land.drive import make_robot, run, summary
+from land.jackal import JackalConfig
 from land.model import CheckpointError
+from land.planner import PlannerConfig
 from land.policies import make_policy
 from land.recorder import Recorder
+from land.sim import SimConfig
+from land.viewer import ViewerConfig, open_viewer
 from sim2d import TEST_SEED_BASE, monitor
+from sim2d.monitor import MonitorConfig
 
 
-def parse_args(argv=None):
-    p = flags.Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    where = p.add_mutually_exclusive_group(required=True)
-    where.add_argument("--sim", action="store_true", help="drive the 2D sidewalk simulator (sim2d/)")
-    where.add_argument("--robot", metavar="PORT", help="drive the Jackal through the serial shim on PORT")
-    p.add_argument("--policy", default="scripted",
-                   help="straight | random | scripted (sim only, reads the map) | noisy (scripted plus "
-                        "correlated noise, sim only) | land | bc | kendall | lerobot (a LeRobot policy)")
-    p.add_argument("--checkpoint", help="model checkpoint for the learned policies (land, bc, kendall; hub:REPO_ID "
-                                        "downloads one), or a LeRobot policy's directory or Hub id (lerobot)")
-    amount = p.add_mutually_exclusive_group()
-    amount.add_argument("--km", type=float, help="kilometres of engaged driving to record (paper: 17.4)")
-    amount.add_argument("--episodes", type=int, help="number of episodes (engaged stretches) to record")
-    p.add_argument("--out", required=True, help="dataset directory, e.g. data/sim_scripted")
-    p.add_argument("--resume", action="store_true", help="append to an existing dataset at --out")
-    p.add_argument("--seed", type=int, default=0,
-                   help=f"first sim scene (training scenes are < {TEST_SEED_BASE}; evaluate.py uses {TEST_SEED_BASE} "
-                        "and up)")
-    sim.add_arguments(p)
-    monitor.add_arguments(p)
-    p.add_argument("--commit-every", type=float, default=20.0,
-                   help="seconds between crash-safe commits: a kill -9 loses at most the last 2x this much "
-                        "(at least 1)")
-    p.add_argument("--push-to-hub", metavar="USER/NAME", help="upload the finished dataset to the Hugging Face Hub")
-    viewer.add_arguments(p)
-    planner.add_arguments(p)
-    jackal.add_arguments(p)
-    args = p.parse_args(argv)
-    if args.km is None and args.episodes is None:
-        args.km = 1.0
+@dataclass
+class CollectConfig:
+    sim: bool = option(False, "drive the 2D sidewalk simulator (sim2d/)", exclusive="where", required=True)
+    robot: str | None = option(None, "drive the Jackal through the serial shim on PORT", metavar="PORT",
+                               exclusive="where", required=True)
+    policy: str = option("scripted", "straight | random | scripted (sim only, reads the map) | noisy (scripted plus "
+                                     "correlated noise, sim only) | land | bc | kendall | lerobot (a LeRobot policy); "
+                                     "a learned one as NAME=CHECKPOINT (as evaluate.py) or with --checkpoint")
+    checkpoint: str | None = option(None, "model checkpoint for the learned policies (land, bc, kendall; hub:REPO_ID "
+                                          "downloads one), or a LeRobot policy's directory or Hub id (lerobot)")
+    km: float | None = option(None, "kilometres of engaged driving to record (1 unless --episodes is given; the "
+                                    "paper's dataset: 17.4)", rule=flags.POSITIVE, exclusive="amount")
+    episodes: int | None = option(None, "number of episodes (engaged stretches) to record", rule=flags.at_least(1),
+                                  exclusive="amount")
+    out: str = option("", "dataset directory, e.g. data/sim_scripted", required=True)
+    resume: bool = option(False, "append to an existing dataset at --out")
+    seed: int = option(0, f"first sim scene (training scenes are < {TEST_SEED_BASE}; evaluate.py uses "
+                          f"{TEST_SEED_BASE} and up)", rule=flags.at_least(0))
     # Below 1 s between commits a commit's fixed cost (finalize, sync, swap) dominates.
-    flags.check(p, args, {"km": flags.POSITIVE, "episodes": flags.at_least(1), "seed": flags.at_least(0),
-                          "commit_every": (lambda v: 1 <= v < math.inf, "at least 1 second and finite"),
-                          **flags.PLANNER, "speed": flags.SPEED,
-                          **{k: flags.between(*r) for k, r in monitor.RANGES.items()}})
-    if args.robot and not monitor.config_of(args).exact:
-        p.error("--monitor-* set the simulated monitor: on the robot the person is the monitor")
-    return args
+    commit_every: float = option(20.0, "seconds between crash-safe commits: a kill -9 loses at most the last 2x this "
+                                       "much (at least 1)",
+                                 rule=(lambda v: 1 <= v < math.inf, "at least 1 second and finite"))
+    push_to_hub: str | None = option(None, "upload the finished dataset to the Hugging Face Hub", metavar="USER/NAME")
+    world: SimConfig = nested(SimConfig)
+    monitor: MonitorConfig = nested(MonitorConfig, prefix="monitor_")
+    viewer: ViewerConfig = nested(ViewerConfig)
+    planner: PlannerConfig = nested(PlannerConfig)
+    jackal: JackalConfig = nested(JackalConfig)
+
+    def validate(self) -> None:
+        if self.sim == bool(self.robot):
+            raise ValueError("give one of --sim or --robot PORT")
+        if not self.out:
+            raise ValueError("--out is required")
+        if self.robot and not self.monitor.exact:
+            raise ValueError("--monitor-* set the simulated monitor: on the robot the person is the monitor")
 
 
 def continue_after(root, seed: int, recorder: Recorder) -> tuple[int, int]:
@@ -77,39 +80,43 @@ def continue_after(root, seed: int, recorder: Recorder) -> tuple[int, int]:
     return first, int(np.random.SeedSequence([seed, recorder.committed_frames]).generate_state(1)[0])
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
+def run(cfg: CollectConfig) -> int:
+    policy_name, _, checkpoint = cfg.policy.partition("=")
     try:
-        recorder = Recorder(args.out, resume=args.resume, commit_every_s=args.commit_every,
-                            robot_type="sim2d" if args.sim else "jackal")
+        recorder = Recorder(cfg.out, resume=cfg.resume, commit_every_s=cfg.commit_every,
+                            robot_type="sim2d" if cfg.sim else "jackal")
     except DatasetError as e:
         return flags.fail(e)
     try:
-        first_scene, seed = args.seed, args.seed
-        if args.resume and args.sim:
-            first_scene, seed = continue_after(args.out, args.seed, recorder)
-            print(f"resuming {args.out}: {recorder.committed_frames} frames recorded, going on at scene {first_scene}",
+        first_scene, seed = cfg.seed, cfg.seed
+        if cfg.resume and cfg.sim:
+            first_scene, seed = continue_after(cfg.out, cfg.seed, recorder)
+            print(f"resuming {cfg.out}: {recorder.committed_frames} frames recorded, going on at scene {first_scene}",
                   file=sys.stderr)
-        robot = make_robot(args.sim, args.robot, seed=first_scene, scene_length=args.scene_length,
-                           **jackal.options(args))
-        if args.sim and not monitor.config_of(args).exact:  # the labels are this monitor's decisions
-            monitor.install(robot, monitor.config_of(args, seed))
-        policy = make_policy(args.policy, robot, args.checkpoint, seed=seed, planner=planner.config_of(args, seed=seed))
+        robot = drive.make_robot(cfg.sim, cfg.robot, seed=first_scene, scene_length=cfg.world.scene_length,
+                                 **cfg.jackal.robot_options())
+        if cfg.sim and not cfg.monitor.exact:  # the labels are this monitor's decisions
+            monitor.install(robot, replace(cfg.monitor, seed=seed))
+        policy = make_policy(policy_name, robot, checkpoint or cfg.checkpoint, seed=seed, planner=cfg.planner)
     except (DatasetError, CheckpointError, ValueError, ConnectionError) as e:
         recorder.close()  # records nothing: the dataset stays as it was
         return flags.fail(e)
-    live = viewer.from_args(args, "land-collect", robot)
-    metres = args.km * 1000 if args.km is not None else float("inf")
-    log, status = run(robot, policy, metres, recorder, f"collect {args.policy}", live, args.episodes)
+    live = open_viewer(cfg.viewer, "land-collect", robot)
+    metres = 1000 * (cfg.km if cfg.km is not None else 1.0 if cfg.episodes is None else math.inf)
+    log, status = drive.run(robot, policy, metres, recorder, f"collect {policy_name}", live, cfg.episodes)
     if log is not None:
-        print(f"this run: {summary(log)}")
-    if args.push_to_hub and status == 0:
+        print(f"this run: {drive.summary(log)}")
+    if cfg.push_to_hub and status == 0:
         try:
-            push_to_hub(args.out, args.push_to_hub)
-            print(f"pushed to https://huggingface.co/datasets/{args.push_to_hub}")
+            push_to_hub(cfg.out, cfg.push_to_hub)
+            print(f"pushed to https://huggingface.co/datasets/{cfg.push_to_hub}")
         except DatasetError as e:
             return flags.fail(e, 3)
     return status
+
+
+def main(argv=None) -> int:
+    return run(config.parse(CollectConfig, argv, __doc__))
 
 
 if __name__ == "__main__":

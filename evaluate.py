@@ -12,51 +12,56 @@ sim chains one 250 m scene on to the next. With --dataset it computes the same s
 recorded datasets, whose frames are 0.5 m apart.
 """
 
-import argparse
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
-from land import flags, planner, sim
+from land import config, flags
+from land.config import nested, option
 from land.dataset import DatasetError
-from land.drive import run
+from land.drive import run as drive
 from land.model import CheckpointError
+from land.planner import PlannerConfig
 from land.policies import make_policy
 from land.report import from_datasets, markdown_table, plot_fig7, summarise
+from land.sim import SimConfig, SimRobot
 from sim2d import TEST_SEED_BASE
 
 
-def parse_args(argv=None):
-    p = flags.Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    source = p.add_mutually_exclusive_group(required=True)
-    source.add_argument("--sim", action="store_true", help="drive the policies in the simulator")
-    source.add_argument("--dataset", nargs="+", metavar="DIR", help="statistics of recorded datasets instead")
-    p.add_argument("--policy", nargs="+", default=["straight", "random", "scripted"],
-                   help="policies, NAME or NAME=CHECKPOINT: straight, random, scripted (reads the map), noisy "
-                        "(scripted plus correlated noise), land, bc, kendall (these three need a checkpoint, which "
-                        "may be hub:REPO_ID), lerobot=DIR or a Hub id (a LeRobot policy)")
-    p.add_argument("--km", type=float, default=2.3, help="engaged kilometres per policy (Table I: 2.3)")
-    p.add_argument("--seed", type=int, default=TEST_SEED_BASE, help="first test scene")
-    sim.add_arguments(p)
-    p.add_argument("--out", default="results/eval", help="directory for results.json, table.md, fig7.png")
-    p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
-    planner.add_arguments(p)
-    args = p.parse_args(argv)
-    flags.check(p, args, {"km": flags.POSITIVE, "seed": flags.at_least(0), **flags.PLANNER})
-    return args
+@dataclass
+class EvaluateConfig:
+    sim: bool = option(False, "drive the policies in the simulator", exclusive="source", required=True)
+    dataset: list[str] = option([], "statistics of recorded datasets instead", metavar="DIR", exclusive="source",
+                                required=True)
+    policy: list[str] = option(["straight", "random", "scripted"],
+                               "policies, NAME or NAME=CHECKPOINT: straight, random, scripted (reads the map), noisy "
+                               "(scripted plus correlated noise), land, bc, kendall (these three need a checkpoint, "
+                               "which may be hub:REPO_ID), lerobot=DIR or a Hub id (a LeRobot policy)")
+    km: float = option(2.3, "engaged kilometres per policy (Table I: 2.3; LaND at the default N drives about a km "
+                            "in 2 min)", rule=flags.POSITIVE)
+    seed: int = option(TEST_SEED_BASE, "first test scene", rule=flags.at_least(0))
+    out: str = option("results/eval", "directory for results.json, table.md, fig7.png")
+    overwrite: bool = option(False, "replace the results already in --out (refused otherwise)")
+    world: SimConfig = nested(SimConfig)
+    planner: PlannerConfig = nested(PlannerConfig)
+
+    def validate(self) -> None:
+        if self.sim == bool(self.dataset):
+            raise ValueError("give one of --sim or --dataset DIR")
 
 
-def prepare(spec: str, args) -> tuple:
+def prepare(spec: str, cfg: EvaluateConfig) -> tuple:
     """(name, checkpoint, robot, policy) of a --policy NAME[=CHECKPOINT]: its checkpoint loaded and checked."""
     name, _, checkpoint = spec.partition("=")
-    robot = sim.SimRobot(seed=args.seed, scene_length=args.scene_length)
-    policy = make_policy(name, robot, checkpoint or None, seed=args.seed, planner=planner.config_of(args))
+    robot = SimRobot(seed=cfg.seed, scene_length=cfg.world.scene_length)
+    policy = make_policy(name, robot, checkpoint or None, seed=cfg.seed, planner=cfg.planner)
     return name, checkpoint, robot, policy
 
 
-def evaluate_policy(name: str, checkpoint: str, robot, policy, args) -> dict:
+def evaluate_policy(name: str, checkpoint: str, robot, policy, km: float) -> dict:
     """Drive one policy over the test sidewalks; its statistics and trajectories."""
-    log, status = run(robot, policy, args.km * 1000, None, f"evaluate {name}")
+    log, status = drive(robot, policy, km * 1000, None, f"evaluate {name}")
     if status:
         raise KeyboardInterrupt if status == 130 else RuntimeError(f"evaluation of {name} stopped")
     # A trajectory carries on through the sim's scene changes (land/drive.py): scene is where it
@@ -77,28 +82,31 @@ def write(results: list[dict], out: Path, title: str) -> None:
 OUTPUTS = ("results.json", "table.md", "fig7.png")  # what write() puts into --out
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
+def run(cfg: EvaluateConfig) -> int:
     try:
-        existing = [n for n in OUTPUTS if (Path(args.out) / n).exists()]
-        if existing and not args.overwrite:  # refused before the drive, not after it
-            raise ValueError(f"{args.out} holds results already ({', '.join(existing)}): pass --overwrite to "
+        existing = [n for n in OUTPUTS if (Path(cfg.out) / n).exists()]
+        if existing and not cfg.overwrite:  # refused before the drive, not after it
+            raise ValueError(f"{cfg.out} holds results already ({', '.join(existing)}): pass --overwrite to "
                              "replace them, or choose another --out")
-        if args.dataset:
-            results, title = from_datasets(args.dataset), "recorded datasets"
+        if cfg.dataset:
+            results, title = from_datasets(cfg.dataset), "recorded datasets"
         else:
-            prepared = [prepare(spec, args) for spec in args.policy]  # every checkpoint checked before any drive
-            results = [evaluate_policy(*policy, args) for policy in prepared]
-            title = f"{args.km:g} km of test sidewalks (scenes from {args.seed})"
+            prepared = [prepare(spec, cfg) for spec in cfg.policy]  # every checkpoint checked before any drive
+            results = [evaluate_policy(*policy, cfg.km) for policy in prepared]
+            title = f"{cfg.km:g} km of test sidewalks (scenes from {cfg.seed})"
     except (DatasetError, CheckpointError, ValueError) as e:
         return flags.fail(e)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    write(results, Path(args.out), title)
+    write(results, Path(cfg.out), title)
     print(markdown_table(results))
-    print(f"wrote {args.out}/results.json, table.md, fig7.png")
+    print(f"wrote {cfg.out}/results.json, table.md, fig7.png")
     return 0
+
+
+def main(argv=None) -> int:
+    return run(config.parse(EvaluateConfig, argv, __doc__))
 
 
 if __name__ == "__main__":

@@ -10,42 +10,47 @@ It reports the control rate. On the robot it records the run (Alg. 1's data coll
 finetuning experiment can be run exactly as in the sim.
 """
 
-import argparse
 import sys
 import time
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from land import flags, jackal, planner, sim, viewer
+from land import config, drive, flags
+from land.config import nested, option
 from land.dataset import DatasetError
-from land.drive import make_robot, run, summary
+from land.jackal import JackalConfig
 from land.model import CheckpointError, load
-from land.planner import Planner
+from land.planner import Planner, PlannerConfig
 from land.recorder import Recorder
+from land.sim import SimConfig
 from land.spec import SPEED_MPS, STEP_M
+from land.viewer import ViewerConfig, open_viewer
 from sim2d import TEST_SEED_BASE
 
 
-def parse_args(argv=None):
-    p = flags.Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    where = p.add_mutually_exclusive_group(required=True)
-    where.add_argument("--sim", action="store_true", help="drive the 2D sidewalk simulator")
-    where.add_argument("--robot", metavar="PORT", help="drive the Jackal through the serial shim on PORT")
-    p.add_argument("--checkpoint", required=True, help="LaND model from train.py (model.safetensors)")
-    p.add_argument("--km", type=float, default=0.5, help="kilometres of engaged driving")
-    p.add_argument("--seed", type=int, default=TEST_SEED_BASE,
-                   help=f"first sim scene ({TEST_SEED_BASE} and up: test sidewalks)")
-    sim.add_arguments(p)
-    p.add_argument("--out", help="record the run into this dataset (default on the robot: data/jackal_land_TIME)")
-    p.add_argument("--realtime", action="store_true", help="sim: pace the loop to the robot's speed (1 m/s)")
-    viewer.add_arguments(p)  # with the candidate paths of Fig. 8
-    planner.add_arguments(p)
-    jackal.add_arguments(p)
-    args = p.parse_args(argv)
-    flags.check(p, args, {"km": flags.POSITIVE, "seed": flags.at_least(0), **flags.PLANNER, "speed": flags.SPEED})
-    if args.robot and not args.out:
-        args.out = time.strftime("data/jackal_land_%Y%m%d-%H%M%S")
-    return args
+@dataclass
+class PlanConfig:
+    sim: bool = option(False, "drive the 2D sidewalk simulator", exclusive="where", required=True)
+    robot: str | None = option(None, "drive the Jackal through the serial shim on PORT", metavar="PORT",
+                               exclusive="where", required=True)
+    checkpoint: str = option("", "LaND model from train.py (model.safetensors)", required=True)
+    km: float = option(0.5, "kilometres of engaged driving (about 2 min a km in the sim at the default N)",
+                       rule=flags.POSITIVE)
+    seed: int = option(TEST_SEED_BASE, f"first sim scene ({TEST_SEED_BASE} and up: test sidewalks)",
+                       rule=flags.at_least(0))
+    out: str | None = option(None, "record the run into this dataset (default on the robot: data/jackal_land_TIME)")
+    realtime: bool = option(False, "sim: pace the loop to the robot's speed (1 m/s)")
+    world: SimConfig = nested(SimConfig)
+    viewer: ViewerConfig = nested(ViewerConfig, "the live view (rerun-sdk), with the candidate paths of Fig. 8")
+    planner: PlannerConfig = nested(PlannerConfig)
+    jackal: JackalConfig = nested(JackalConfig)
+
+    def validate(self) -> None:
+        if self.sim == bool(self.robot):
+            raise ValueError("give one of --sim or --robot PORT")
+        if not self.checkpoint:
+            raise ValueError("--checkpoint is required")
 
 
 class Timed:
@@ -65,26 +70,30 @@ class Timed:
         return turn
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
+def run(cfg: PlanConfig) -> int:
+    out = cfg.out or (time.strftime("data/jackal_land_%Y%m%d-%H%M%S") if cfg.robot else None)
     try:
-        model, _ = load(args.checkpoint, "land")
-        policy = Planner(model, planner.config_of(args))
-        robot = make_robot(args.sim, args.robot, seed=args.seed, scene_length=args.scene_length,
-                           **jackal.options(args))
-        recorder = Recorder(args.out, robot_type="sim2d" if args.sim else "jackal") if args.out else None
+        model, _ = load(cfg.checkpoint, "land")
+        policy = Planner(model, replace(cfg.planner, seed=cfg.seed))
+        robot = drive.make_robot(cfg.sim, cfg.robot, seed=cfg.seed, scene_length=cfg.world.scene_length,
+                                 **cfg.jackal.robot_options())
+        recorder = Recorder(out, robot_type="sim2d" if cfg.sim else "jackal") if out else None
     except (CheckpointError, DatasetError, ValueError, ConnectionError) as e:
         return flags.fail(e)
-    policy = Timed(policy, STEP_M / SPEED_MPS if args.sim and args.realtime else None)
-    live = viewer.from_args(args, "land-plan", robot)
-    log, status = run(robot, policy, args.km * 1000, recorder, "LaND", live)
+    policy = Timed(policy, STEP_M / SPEED_MPS if cfg.sim and cfg.realtime else None)
+    live = open_viewer(cfg.viewer, "land-plan", robot)
+    log, status = drive.run(robot, policy, cfg.km * 1000, recorder, "LaND", live)
     if policy.times:
         ms = 1e3 * np.array(policy.times)
         print(f"control rate: {1e3 / np.median(ms):.1f} Hz (planning {np.median(ms):.1f} ms median, "
-              f"{np.percentile(ms, 95):.1f} ms p95, N = {args.num_samples})")
+              f"{np.percentile(ms, 95):.1f} ms p95, N = {cfg.planner.num_samples})")
     if log is not None:
-        print(summary(log))
+        print(drive.summary(log))
     return status
+
+
+def main(argv=None) -> int:
+    return run(config.parse(PlanConfig, argv, __doc__))
 
 
 if __name__ == "__main__":

@@ -20,7 +20,6 @@ bootstrap chains, every seed and method's training, the evaluations, each seed's
 worker processes, each with cores / N of torch's threads.
 """
 
-import argparse
 import json
 import sys
 import time
@@ -30,8 +29,12 @@ from pathlib import Path
 import numpy as np
 
 import collect
-from land import report
+import evaluate
+import train
+from land import config, flags, report
+from land.config import option
 from land.metrics import bootstrap_average, interval
+from land.planner import PlannerConfig
 from land.stages import run_chains, step
 from sim2d import TEST_SEED_BASE
 
@@ -67,37 +70,37 @@ TINY = Scale(random_km=0.3, collect_km={"land": 0.05, "bc": 0.05, "kendall": 0.0
 SCALES = {"paper": PAPER, "quick": QUICK, "tiny": TINY}
 
 
-def train_argv(method: str, data: list[str], out: Path, s: Scale, seed: int, init: Path | None = None,
-               steps: int | None = None) -> list[str]:
+def train_config(method: str, data: list[str], out: Path, s: Scale, seed: int, init: Path | None = None,
+                 steps: int | None = None) -> train.TrainConfig:
     steps = steps or s.steps[method]
-    argv = ["--method", method, "--data", *data, "--steps", str(steps), "--batch-size", str(s.batch_size),
-            "--eval-every", str(max(steps // 4, 1)), "--seed", str(seed), "--out", str(out),
-            "--overwrite"]  # step() runs a stage only to redo it
-    if method == "kendall":
-        argv += ["--rl-steps", str(s.rl_steps)]
-    if init is not None:
-        argv += ["--init", str(init)]
-    return argv
+    return train.TrainConfig(method=method, data=data, steps=steps, batch_size=s.batch_size,
+                             eval_every=max(steps // 4, 1), seed=seed, out=str(out),
+                             overwrite=True,  # step() runs a stage only to redo it
+                             **({"rl_steps": s.rl_steps} if method == "kendall" else {}),
+                             init=str(init) if init is not None else None)
 
 
-def evaluate_argv(policies: list[str], km: float, seed: int, out: Path, s: Scale) -> list[str]:
-    return ["--sim", "--policy", *policies, "--km", str(km), "--seed", str(seed), "--num-samples",
-            str(s.num_samples), "--out", str(out), "--overwrite"]
+def evaluate_config(policies: list[str], km: float, seed: int, out: Path, s: Scale) -> evaluate.EvaluateConfig:
+    return evaluate.EvaluateConfig(sim=True, policy=policies, km=km, seed=seed,
+                                   planner=PlannerConfig(num_samples=s.num_samples), out=str(out), overwrite=True)
+
+
+def collect_config(policy: str, km: float, seed: int, out: Path, s: Scale) -> collect.CollectConfig:
+    return collect.CollectConfig(sim=True, policy=policy, km=km, seed=seed,
+                                 planner=PlannerConfig(num_samples=s.num_samples), out=str(out))
 
 
 def collect_data(s: Scale, data: Path, runs: Path, fresh: bool, jobs: int = 1) -> list[str]:
     """Step 1: the shared dataset."""
     bootstrap = data / "random"
-    step("collect", collect.main, ["--sim", "--policy", "random", "--km", str(s.random_km), "--seed", "1000",
-                                   "--out", str(bootstrap)], bootstrap, fresh)
+    step(collect_config("random", s.random_km, 1000, bootstrap, s), bootstrap, fresh)
     chains, datasets = [], [str(bootstrap)]
     for k, (method, km) in enumerate(s.collect_km.items()):  # each method: train on the bootstrap, collect
         model = runs / f"bootstrap_{method}"
         out = data / f"by_{method}"
-        chains.append([("train", train_argv(method, [str(bootstrap)], model, s, seed=0), model / "model.safetensors"),
-                       ("collect", ["--sim", "--policy", method, "--checkpoint", str(model / "model.safetensors"),
-                                    "--km", str(km), "--seed", str(30_000 + 10_000 * k), "--num-samples",
-                                    str(s.num_samples), "--out", str(out)], out)])
+        chains.append([(train_config(method, [str(bootstrap)], model, s, seed=0), model / "model.safetensors"),
+                       (collect_config(f"{method}={model / 'model.safetensors'}", km, 30_000 + 10_000 * k, out, s),
+                        out)])
         datasets.append(str(out))
     run_chains(chains, fresh, jobs)
     return datasets
@@ -183,36 +186,36 @@ def fig7(results: dict, s: Scale, path: Path):
                               "trajectories pooled over seeds", labels)
 
 
+@dataclass
+class ReproduceConfig:
+    quick: bool = option(False, "small scale, about 11 minutes on 2 cores: checks the pipeline (LaND does not learn "
+                                "at this size; algorithm1.py --quick does)", exclusive="scale")
+    tiny: bool = option(False, "the tests' scale: every artefact, in about a minute", exclusive="scale")
+    fresh: bool = option(False, "redo every stage, even where its output exists")
+    seeds: int | None = option(None, "training seeds (default: the scale's, 3 at the paper's)",
+                               rule=flags.at_least(1))
+    name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
+    root: str = option(".", "directory under which data/, runs/, results/ are written")
+    jobs: int = option(1, "worker processes for independent stages, each with cores / N torch threads (1: every "
+                          "stage in turn in this process)", rule=flags.at_least(1))
+    report: str | None = option(None, "only rebuild table1.md, table2.md and fig7.png from RESULTS_DIR/results.json "
+                                      "(a finished run), e.g. after the tables gained a column",
+                                metavar="RESULTS_DIR")
+
+
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    scale = p.add_mutually_exclusive_group()
-    scale.add_argument("--quick", action="store_true", help="small scale, about 11 minutes on 2 cores: checks the "
-                       "pipeline (LaND does not learn at this size; algorithm1.py --quick does)")
-    scale.add_argument("--tiny", action="store_true", help="the tests' scale: every artefact, in about a minute")
-    p.add_argument("--fresh", action="store_true", help="redo every stage, even where its output exists")
-    p.add_argument("--seeds", type=int, help="training seeds (default: the scale's, 3 at the paper's)")
-    p.add_argument("--name", help="output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
-    p.add_argument("--root", default=".", help="directory under which data/, runs/, results/ are written")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes for independent stages, each with "
-                   "cores / N torch threads (1: every stage in turn in this process)")
-    p.add_argument("--report", metavar="RESULTS_DIR", help="only rebuild table1.md, table2.md and fig7.png "
-                   "from RESULTS_DIR/results.json (a finished run), e.g. after the tables gained a column")
-    args = p.parse_args(argv)
+    args = config.parse(ReproduceConfig, argv, __doc__)
     if args.report:
         where = Path(args.report)
         try:
             results = json.loads((where / "results.json").read_text())
         except (OSError, ValueError) as e:
-            p.error(f"--report needs a finished run's results.json in {where} ({e})")
+            return flags.fail(f"--report needs a finished run's results.json in {where} ({e})")
         write_report(results, Scale(**results["settings"]), where)
         return 0
-    if args.jobs < 1:
-        p.error("--jobs must be >= 1")
     which = "tiny" if args.tiny else "quick" if args.quick else "paper"
     s = SCALES[which]
     if args.seeds is not None:
-        if args.seeds < 1:
-            p.error("--seeds must be >= 1")
         s = replace(s, seeds=args.seeds)
     name = args.name or {"paper": "repro", "quick": "repro_quick", "tiny": "repro_tiny"}[which]
     root = Path(args.root)
@@ -222,7 +225,7 @@ def main(argv=None) -> int:
     datasets = collect_data(s, data, runs, args.fresh, args.jobs)
     times["data_min"] = (time.monotonic() - start) / 60
     results = {"scale": which, "settings": asdict(s), "datasets": datasets, "table1": {}, "table2": []}
-    run_chains([[("train", train_argv(method, datasets, runs / f"{method}_seed{seed}", s, seed),
+    run_chains([[(train_config(method, datasets, runs / f"{method}_seed{seed}", s, seed),
                   runs / f"{method}_seed{seed}" / "model.safetensors")]
                 for seed in range(s.seeds) for method in ("land", "bc", "kendall")], args.fresh, args.jobs)
     times["training_min"] = (time.monotonic() - start) / 60 - times["data_min"]
@@ -232,10 +235,9 @@ def main(argv=None) -> int:
     for seed in range(s.seeds):
         policies = [f"{m}={runs / f'{m}_seed{seed}' / 'model.safetensors'}" for m in ("land", "bc", "kendall")]
         where = out / f"table1_seed{seed}"
-        chains.append([("evaluate", evaluate_argv(policies, s.table1_km, TEST_SEED_BASE, where, s),
-                        where / "results.json")])
+        chains.append([(evaluate_config(policies, s.table1_km, TEST_SEED_BASE, where, s), where / "results.json")])
     straight = out / "table1_straight"  # one run: the policy has nothing to train
-    chains.append([("evaluate", evaluate_argv(["straight"], s.table1_km, TEST_SEED_BASE, straight, s),
+    chains.append([(evaluate_config(["straight"], s.table1_km, TEST_SEED_BASE, straight, s),
                     straight / "results.json")])
     run_chains(chains, args.fresh, args.jobs)
     for seed in range(s.seeds):
@@ -254,13 +256,11 @@ def main(argv=None) -> int:
         where = out / f"table2_seed{seed}"
         # Alg. 1 aggregates: finetune on everything so far plus the new run. (On the new run alone, its
         # few disengagements fill half of every batch and the model overfits them: README, Table II.)
-        chains.append([("collect", ["--sim", "--policy", "land", "--checkpoint", str(land), "--km", str(s.table2_km),
-                                    "--seed", str(TABLE2_SEED), "--num-samples", str(s.num_samples),
-                                    "--out", str(recorded)], recorded),
-                       ("train", train_argv("land", datasets + [str(recorded)], tuned, s, seed, init=land,
-                                            steps=s.finetune_steps), tuned / "model.safetensors"),
-                       ("evaluate", evaluate_argv([f"land={tuned / 'model.safetensors'}"], s.table2_km, TABLE2_SEED,
-                                                  where, s), where / "results.json")])
+        chains.append([(collect_config(f"land={land}", s.table2_km, TABLE2_SEED, recorded, s), recorded),
+                       (train_config("land", datasets + [str(recorded)], tuned, s, seed, init=land,
+                                     steps=s.finetune_steps), tuned / "model.safetensors"),
+                       (evaluate_config([f"land={tuned / 'model.safetensors'}"], s.table2_km, TABLE2_SEED, where, s),
+                        where / "results.json")])
     run_chains(chains, args.fresh, args.jobs)
     for seed in range(s.seeds):
         [before] = report.from_datasets([str(data / f"table2_seed{seed}")])

@@ -17,7 +17,6 @@ bf16 (--precision). --stream reads images from disk per batch (land/streaming.py
 than memory; --pretrained starts MobileNetV2 from torchvision's ImageNet weights.
 """
 
-import argparse
 import contextlib
 import ctypes
 import json
@@ -25,15 +24,16 @@ import math
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
-from land import baselines, flags
+from land import baselines, config, flags
 from land import model as M
+from land.config import option
 from land.dataset import DatasetError, load
 from land.metrics import auroc
 from land.streaming import load_lazy
@@ -42,105 +42,69 @@ from land.windows import Windows, eq1_loss, split_by_stretch
 
 @dataclass
 class TrainConfig:
-    data: list[str] = field(default_factory=list)  # dataset directories
-    out: str = "runs/land"  # run directory
-    method: str = "land"  # land | bc | kendall (the baselines of paper IV, land/baselines.py)
-    encoder: str = "small_cnn"  # small_cnn (CPU) | mobilenet_v2 (the paper's, for GPUs)
-    imagenet_weights: str | None = None  # local MobileNetV2 ImageNet .pth (cannot be downloaded here)
-    horizon: int = 4  # H
-    action_features: str = "path"  # land: path (the turns and the path they imply; ours) | turn (the paper's)
-    steps: int = 100_000  # paper: 100k (kendall: the VAE's steps)
-    rl_steps: int = 20_000  # kendall: offline DDPG steps (batch 256)
-    batch_size: int = 32  # paper: 32
-    lr: float = 1e-4  # Adam, paper: 1e-4
-    colour_jitter: float = 0.0  # land: per-image colour gains in [1 - x, 1 + x] (0: off, as the paper)
-    mirror: bool = False  # land: half the windows mirrored, image flipped left-right and turns negated
-    l2: float = 1e-2  # L2 on kernels, as the original: l2 * mean_k 0.5 * mean(W_k^2)
-    holdout: float = 0.1  # fraction of stretches held out
-    eval_every: int = 1000
-    eval_windows: int = 4096  # holdout windows scored at each evaluation
-    init: str | None = None  # finetune from this checkpoint (Table II)
-    seed: int = 0
-    device: str = "auto"  # auto: cuda when there is one
-    precision: str = "auto"  # auto: bf16 autocast on a GPU, fp32 on the CPU
-    pretrained: bool = False  # mobilenet_v2: torchvision's ImageNet weights, downloaded into its cache
-    stream: bool = False  # images read from disk per batch (land/streaming.py), not decoded into memory first
-    stream_cache: str | None = None  # with --stream: raw copies of the images in this folder, no decoding
-    overwrite: bool = False  # replace the run already at `out`
+    data: list[str] = option([], "dataset directories in the LaND LeRobot format (several: Alg. 1 aggregates every "
+                                 "round)", required=True)
+    out: str = option("runs/land", "run directory: model.safetensors, log.jsonl, curves.png")
+    method: str = option("land", "land, or a baseline: bc (behavioural cloning) | kendall (VAE + offline DDPG; "
+                                 "land/baselines.py)", choices=("land", "bc", "kendall"))
+    encoder: str = option("small_cnn", "small_cnn (CPU default) or mobilenet_v2 (the paper's, randomly initialised)",
+                          choices=("small_cnn", "mobilenet_v2"))
+    imagenet_weights: str | None = option(None, "torchvision MobileNetV2 ImageNet weights file, if you have one "
+                                                "(cannot be downloaded here)")
+    horizon: int = option(4, "planning horizon H of the model (paper: 4)", rule=flags.at_least(1))
+    action_features: str = option("path", "land: what the action embedding reads per step: path (the heading change "
+                                          "with the heading and position it implies by the paper's path model, "
+                                          "land/model.py; our default, docs/quick_experiments.md) or turn (the "
+                                          "heading change alone, the paper's)", choices=tuple(M.ACTION_FEATURES))
+    steps: int = option(100_000, "optimiser steps (paper: 100000, hours on a CPU: about 4 min per 4000 at batch 32 "
+                                 "on a 2-core CPU); for kendall, the VAE's", rule=flags.at_least(1))
+    rl_steps: int = option(20_000, "kendall only: offline DDPG steps on the latent states (batch 256)",
+                           rule=flags.at_least(1))
+    batch_size: int = option(32, "minibatch size (paper: 32), half with a disengagement", rule=flags.at_least(2))
+    lr: float = option(1e-4, "Adam learning rate (paper: 1e-4)", rule=flags.POSITIVE)
+    colour_jitter: float = option(0.0, "land only: scale each training image's colour channels and brightness by "
+                                       "random factors in [1 - x, 1 + x] (0 = off, the paper's; against the test "
+                                       "sidewalks' held-out colours)", rule=flags.between(0, 1, open_high=True))
+    mirror: bool = option(False, "land only: mirror half the training windows (image flipped left-right, heading "
+                                 "changes negated), so that which side is safe must be read from the image, not "
+                                 "from the turns' statistics")
+    l2: float = option(1e-2, "L2 weight on kernels, as the original: l2 * mean_k 0.5 * mean(W_k^2)",
+                       rule=flags.NON_NEGATIVE)
+    holdout: float = option(0.1, "fraction of stretches held out for evaluation",
+                            rule=flags.between(0, 1, open_high=True))
+    eval_every: int = option(1000, "steps between holdout evaluations", rule=flags.at_least(1))
+    eval_windows: int = option(4096, "holdout windows scored at each evaluation", rule=flags.at_least(1))
+    init: str | None = option(None, "checkpoint to start from (finetuning, Table II)")
+    seed: int = option(0, "random seed (split, sampling, initialisation)", rule=flags.at_least(0))
+    device: str = option("auto", "auto (cuda when there is one) | cpu | cuda (under accelerate launch or torchrun, "
+                                 "each process takes cuda:LOCAL_RANK)")
+    precision: str = option("auto", "auto (bf16 autocast on a GPU, fp32 on the CPU) | fp32 | bf16",
+                            choices=("auto", "fp32", "bf16"))
+    pretrained: bool = option(False, "mobilenet_v2: start from torchvision's ImageNet weights (downloaded once into "
+                                     "torchvision's cache; offline, give the file with --imagenet-weights)")
+    stream: bool = option(False, "read each batch's images from disk (the datasets' memory-mapped PNGs) instead of "
+                                 "decoding every image into memory first (110 MB a km): for datasets bigger than "
+                                 "memory")
+    stream_cache: str | None = option(None, "--stream, decoding every image once into raw files in this folder "
+                                            "(110 MB a km of disk, made again when a dataset changed) and reading "
+                                            "those, with no decoding per batch")
+    overwrite: bool = option(False, "replace the run already in --out (refused otherwise)")
+
+    def validate(self) -> None:
+        try:
+            device_of(self.device)
+        except RuntimeError:
+            raise ValueError(f"--device must be auto, cpu, cuda or cuda:N, not {self.device}") from None
+        if self.pretrained and (self.encoder != "mobilenet_v2" or self.imagenet_weights):
+            raise ValueError("--pretrained needs --encoder mobilenet_v2, and no --imagenet-weights (which gives the "
+                             "weights itself)")
 
 
-HELP = {
-    "data": "dataset directories in the LaND LeRobot format (several: Alg. 1 aggregates every round)",
-    "out": "run directory: model.safetensors, log.jsonl, curves.png",
-    "method": "land, or a baseline: bc (behavioural cloning) | kendall (VAE + offline DDPG)",
-    "encoder": "small_cnn (CPU default) or mobilenet_v2 (the paper's, randomly initialised)",
-    "imagenet_weights": "torchvision MobileNetV2 ImageNet weights file, if you have one",
-    "horizon": "planning horizon H of the model (paper: 4)",
-    "action_features": "land: what the action embedding reads per step: path (the heading change with the heading "
-                       "and position it implies by the paper's path model, land/model.py; our default, "
-                       "docs/quick_experiments.md) or turn (the heading change alone, the paper's)",
-    "steps": "optimiser steps (paper: 100000); for kendall, the VAE's",
-    "rl_steps": "kendall only: offline DDPG steps on the latent states",
-    "batch_size": "minibatch size (paper: 32), half with a disengagement",
-    "lr": "Adam learning rate (paper: 1e-4)",
-    "mirror": "land only: mirror half the training windows (image flipped left-right, heading changes negated), "
-              "so that which side is safe must be read from the image, not from the turns' statistics",
-    "colour_jitter": "land only: scale each training image's colour channels and brightness by random factors "
-                     "in [1 - x, 1 + x] (0 = off, the paper's; against the test sidewalks' held-out colours)",
-    "l2": "L2 weight on kernels (original code: 1e-2)",
-    "holdout": "fraction of stretches held out for evaluation",
-    "eval_every": "steps between holdout evaluations",
-    "eval_windows": "holdout windows per evaluation",
-    "init": "checkpoint to start from (finetuning)",
-    "seed": "random seed (split, sampling, initialisation)",
-    "device": "auto | cpu | cuda (under accelerate launch or torchrun, each process takes cuda:LOCAL_RANK)",
-    "precision": "auto (bf16 autocast on a GPU, fp32 on the CPU) | fp32 | bf16",
-    "pretrained": "mobilenet_v2: start from torchvision's ImageNet weights (downloaded once into torchvision's "
-                  "cache; offline, give the file with --imagenet-weights)",
-    "stream": "read each batch's images from disk (the datasets' memory-mapped PNGs) instead of decoding every "
-              "image into memory first (110 MB a km): for datasets bigger than memory",
-    "stream_cache": "with --stream: decode every image once into raw files in this folder (110 MB a km of disk, "
-                    "made again when a dataset changed) and read those, with no decoding per batch",
-    "overwrite": "replace the run already in --out (refused otherwise)",
-}
-RULES = {"colour_jitter": flags.between(0, 1, open_high=True),
-         "horizon": flags.at_least(1), "steps": flags.at_least(1), "rl_steps": flags.at_least(1),
-         "batch_size": flags.at_least(2), "lr": flags.POSITIVE, "l2": flags.NON_NEGATIVE,
-         "holdout": flags.between(0, 1, open_high=True), "eval_every": flags.at_least(1),
-         "eval_windows": flags.at_least(1), "seed": flags.at_least(0)}
 RUN_FILES = ("model.safetensors", "log.jsonl", "curves.png")  # what a run writes into --out
 
 
 def parse_args(argv=None) -> TrainConfig:
-    p = flags.Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    for name, f in TrainConfig.__dataclass_fields__.items():
-        default = f.default_factory() if callable(f.default_factory) else f.default
-        flag = "--" + name.replace("_", "-")
-        if name == "data":
-            p.add_argument(flag, nargs="+", required=True, help=HELP[name])
-        elif f.type in ("bool", bool):
-            p.add_argument(flag, action="store_true", help=HELP[name])
-        elif f.type in ("int", int):
-            p.add_argument(flag, type=int, default=default, help=HELP[name])
-        elif f.type in ("float", float):
-            p.add_argument(flag, type=float, default=default, help=HELP[name])
-        else:
-            p.add_argument(flag, default=default, help=HELP[name])
-    args = p.parse_args(argv)
-    flags.check(p, args, RULES)
-    try:
-        device_of(args.device)
-    except RuntimeError:
-        p.error(f"--device must be auto, cpu, cuda or cuda:N, not {args.device}")
-    if args.precision not in ("auto", "fp32", "bf16"):
-        p.error(f"--precision must be auto, fp32 or bf16, not {args.precision}")
-    if args.action_features not in M.ACTION_FEATURES:
-        p.error(f"--action-features must be one of {', '.join(M.ACTION_FEATURES)}, not {args.action_features}")
-    if args.pretrained and (args.encoder != "mobilenet_v2" or args.imagenet_weights):
-        p.error("--pretrained needs --encoder mobilenet_v2, and no --imagenet-weights (which gives the weights itself)")
-    if args.stream_cache:
-        args.stream = True
-    return TrainConfig(**vars(args))
+    return config.parse(TrainConfig, argv, __doc__)
 
 
 def device_of(name: str) -> torch.device:
@@ -450,7 +414,8 @@ def train_here(cfg: TrainConfig, out: Path, device) -> dict:
     rng = np.random.default_rng(cfg.seed if rank() == 0 else [cfg.seed, rank()])
     if rank() > 0:  # rank 0 speaks for all
         sys.stdout = open(os.devnull, "w")
-    frames = load_lazy(cfg.data, cache=cfg.stream_cache) if cfg.stream else load(cfg.data)
+    streamed = cfg.stream or cfg.stream_cache
+    frames = load_lazy(cfg.data, cache=cfg.stream_cache) if streamed else load(cfg.data)
     if not frames.disengaged.any():
         raise DatasetError(f"no disengagement in {', '.join(cfg.data)}: LaND learns from disengagements, so "
                            "record with a policy that fails sometimes")
@@ -475,13 +440,16 @@ def train_here(cfg: TrainConfig, out: Path, device) -> dict:
     return metrics
 
 
-def main(argv=None) -> int:
-    cfg = parse_args(argv)
+def run(cfg: TrainConfig) -> int:
     try:
         train(cfg)
     except (DatasetError, M.CheckpointError, ValueError) as e:
         return flags.fail(e)
     return 0
+
+
+def main(argv=None) -> int:
+    return run(parse_args(argv))
 
 
 if __name__ == "__main__":

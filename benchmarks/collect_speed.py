@@ -23,8 +23,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_KM, TARGET_S = 17.4, 180.0
-sys.path.insert(0, str(ROOT))
-from benchmarks._machine import describe  # noqa: E402
+from _machine import describe  # noqa: E402
 
 
 def main() -> int:
@@ -49,7 +48,6 @@ def main() -> int:
         if run.returncode != 0:
             print(run.stderr[-3000:], f"collect.py exited with {run.returncode}", sep="\n")
             return run.returncode
-        sys.path.insert(0, str(ROOT))
         os.environ["HF_HUB_OFFLINE"] = "1"
         from land.dataset import load
 

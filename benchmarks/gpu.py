@@ -23,17 +23,15 @@ import io
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
+from _machine import describe
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import train  # noqa: E402
-from benchmarks._machine import describe  # noqa: E402
-from land.dataset import Frames  # noqa: E402
-from land.planner import Planner, PlannerConfig  # noqa: E402
-from land.spec import TURN_LIMIT  # noqa: E402
+import train
+from land.dataset import Frames
+from land.planner import Planner, PlannerConfig
+from land.spec import TURN_LIMIT
 
 PAPER_STEPS, PAPER_BATCH = 100_000, 32
 

@@ -34,8 +34,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-from benchmarks._machine import describe  # noqa: E402
+from _machine import describe  # noqa: E402
 
 CAPACITY = 1 << 20  # frame times the shared file holds (slot 0 counts them)
 

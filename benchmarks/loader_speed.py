@@ -23,22 +23,20 @@ import contextlib
 import io
 import multiprocessing
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
+from _machine import describe
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import collect  # noqa: E402
-import train  # noqa: E402
-from benchmarks._machine import describe  # noqa: E402
-from land.dataset import load  # noqa: E402
-from land.spec import STEP_M  # noqa: E402
-from land.streaming import load_lazy  # noqa: E402
-from land.windows import Windows, split_by_stretch  # noqa: E402
+import collect
+import train
+from land.dataset import load
+from land.spec import STEP_M
+from land.streaming import load_lazy
+from land.windows import Windows, split_by_stretch
 
 
 def loader_rate(frames, batch: int, steps: int, seed: int) -> float:

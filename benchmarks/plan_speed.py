@@ -19,18 +19,15 @@ that chose it, when they were measured; LAND_KERNEL_MARCH=haswell times an AVX2-
 
 import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
+from _machine import describe
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from benchmarks._machine import describe  # noqa: E402
-from land.model import DisengagementModel, ModelConfig  # noqa: E402
-from land.planner import NAMES, FastRollout, Planner, PlannerConfig  # noqa: E402
-from land.robot import Observation  # noqa: E402
+from land.model import DisengagementModel, ModelConfig
+from land.planner import NAMES, FastRollout, Planner, PlannerConfig
+from land.robot import Observation
 
 
 def median_ms(fn, repeats: int, warmup: int = 5) -> float:

@@ -23,13 +23,12 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
+from _machine import describe  # noqa: E402
 
-from benchmarks._machine import describe  # noqa: E402
 from land.camera import Preprocess  # noqa: E402
 from land.jackal import Jackal  # noqa: E402
 from land.model import CheckpointError  # noqa: E402

@@ -15,7 +15,6 @@ import argparse
 import contextlib
 import io
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -23,15 +22,15 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from matplotlib.ticker import ScalarFormatter  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+from matplotlib.ticker import ScalarFormatter
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from _machine import describe  # noqa: E402
+
 import collect  # noqa: E402
-from benchmarks._machine import describe  # noqa: E402
 from benchmarks.train_speed import training_rates  # noqa: E402
 from land.dataset import load  # noqa: E402
 from land.model import DisengagementModel, ModelConfig  # noqa: E402

@@ -30,8 +30,8 @@ from pathlib import Path  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PUSHT_PYTHON = ROOT / "benchmarks" / ".pusht-venv" / "bin" / "python"
-sys.path.insert(0, str(ROOT))
-from benchmarks._machine import describe  # noqa: E402
+from _machine import describe  # noqa: E402
+
 from sim2d.scene import TEST_SEED_BASE  # noqa: E402
 
 # Runs in the pusht venv: argv = core, seed, steps, warmup; prints one JSON line.
@@ -107,7 +107,6 @@ def main() -> int:
     import cv2
 
     cv2.setNumThreads(1)
-    sys.path.insert(0, str(ROOT))
     print(describe("numpy", "pymunk", "opencv-python-headless", "gymnasium", note=f"pinned to core {args.core}"))
 
     have_pusht = not args.no_pusht and args.pusht_python.exists()

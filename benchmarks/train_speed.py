@@ -17,20 +17,18 @@ import argparse
 import contextlib
 import io
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
+from _machine import describe
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import collect  # noqa: E402
-import train  # noqa: E402
-from benchmarks._machine import describe  # noqa: E402
-from land.dataset import load  # noqa: E402
-from land.windows import Windows, split_by_stretch  # noqa: E402
+import collect
+import train
+from land.dataset import load
+from land.windows import Windows, split_by_stretch
 
 
 def training_rates(frames, batches: list[int], rounds: int, steps: int) -> dict:

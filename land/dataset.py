@@ -189,7 +189,7 @@ def check_files(root: Path) -> None:
         segment_length(path, root)
     if info["total_episodes"] == 0:  # a recording killed in its first stretch: info.json and unfinished/
         return
-    listed = lambda sub: sorted(p.relative_to(root).as_posix() for p in (root / sub).glob("*/*.parquet"))  # noqa: E731
+    listed = lambda sub: sorted(p.relative_to(root).as_posix() for p in (root / sub).glob("*/*.parquet"))
     rows("meta/tasks.parquet")
     episodes = listed("meta/episodes")
     if sum(rows(rel) for rel in episodes) != info["total_episodes"]:
@@ -337,7 +337,7 @@ def _decode(pngs: list[bytes]) -> np.ndarray:
 
     import cv2
 
-    decode = lambda b: cv2.cvtColor(cv2.imdecode(np.frombuffer(b, np.uint8), cv2.IMREAD_COLOR),  # noqa: E731
+    decode = lambda b: cv2.cvtColor(cv2.imdecode(np.frombuffer(b, np.uint8), cv2.IMREAD_COLOR),
                                     cv2.COLOR_BGR2RGB)
     with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
         return np.stack(list(pool.map(decode, pngs, chunksize=256)))

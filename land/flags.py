@@ -27,11 +27,6 @@ def between(low: float, high: float, open_high: bool = False):
 
 SPEED = (lambda v: 0 < v <= MAX_SPEED_MPS, f"in (0, {MAX_SPEED_MPS:g}] m/s")  # --speed, up to the Jackal's top speed
 
-# the planner's flags (land/planner.add_arguments)
-PLANNER = {"num_samples": at_least(1), "sigma": NON_NEGATIVE, "beta": between(0, 1), "gamma": NON_NEGATIVE,
-           "alpha": NON_NEGATIVE, "goal": FINITE}
-
-
 class Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line (the usage is a --help away)."""
 
@@ -47,7 +42,7 @@ def check(parser: argparse.ArgumentParser, args, rules: dict) -> None:
             parser.error(f"--{dest.replace('_', '-')} must be {what}, not {value}")
 
 
-def fail(error: Exception, status: int = 2) -> int:
+def fail(error: Exception | str, status: int = 2) -> int:
     """A script refused its input (a dataset, a checkpoint, a value): `error: ...` on stderr, one line.
     Returns the exit status for main() to return."""
     print(f"error: {error}", file=sys.stderr)

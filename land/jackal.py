@@ -21,12 +21,15 @@ import sys
 import threading
 import time
 from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 import serial
 
+from . import flags
 from . import protocol as P
 from .camera import Fisheye, open_camera
+from .config import option
 from .robot import Observation
 from .spec import MAX_SPEED_MPS, REASON_HUMAN, REASON_NONE, SPEED_MPS, STEP_M, TURN_LIMIT
 
@@ -290,18 +293,16 @@ class Jackal:
         self._send(P.Command, self.speed, turn * self.speed / STEP_M)
 
 
-def add_arguments(parser) -> None:
-    """The Jackal's command-line options, for every script that takes --robot PORT."""
-    group = parser.add_argument_group("the Jackal (with --robot PORT)")
-    group.add_argument("--camera", default="0",
-                       help="front camera: a device index or path, a video file, an image file, or 'sim' "
-                            "(the simulator's view at the odometry pose, for dry runs with tools/jackal_emulator.py)")
-    group.add_argument("--calibration", metavar="JSON",
-                       help="fisheye intrinsics of the camera (land/camera.py Fisheye fields); default: the original's")
-    group.add_argument("--speed", type=float, default=SPEED_MPS, help="forward speed in m/s")
+@dataclass
+class JackalConfig:
+    """the Jackal (with --robot PORT)"""
+    camera: str = option("0", "front camera: a device index or path, a video file, an image file, or 'sim' (the "
+                              "simulator's view at the odometry pose, for dry runs with tools/jackal_emulator.py)")
+    calibration: str | None = option(None, "fisheye intrinsics of the camera (land/camera.py Fisheye fields); "
+                                           "default: the original's", metavar="JSON")
+    speed: float = option(SPEED_MPS, "forward speed in m/s", rule=flags.SPEED)
 
-
-def options(args) -> dict:
-    """make_robot() keyword arguments from those options; raises CameraError for a bad calibration file."""
-    fisheye = Fisheye.from_json(args.calibration) if args.calibration else None
-    return dict(camera=args.camera, speed=args.speed, fisheye=fisheye)
+    def robot_options(self) -> dict:
+        """make_robot() keyword arguments; raises CameraError for a bad calibration file."""
+        fisheye = Fisheye.from_json(self.calibration) if self.calibration else None
+        return dict(camera=self.camera, speed=self.speed, fisheye=fisheye)

@@ -26,52 +26,30 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from . import kernels
+from . import flags, kernels
+from .config import option
 from .model import ACTION_FEATURES, DisengagementModel, action_inputs, path_features
 from .spec import STEP_M, TURN_LIMIT
 
 
 @dataclass
 class PlannerConfig:
-    num_samples: int = 8192  # N
-    sigma: float = 1.0
-    beta: float = 0.5
-    gamma: float = 50.0
-    alpha: float = 0.0  # weight of the goal-heading term of eq. 2 (0: no junctions to choose at)
-    goal: float = 0.0  # g, the desired heading change
-    code_cost: bool = False  # the original code's cost: 0.5^h weights (sum H), + 0.05 a^2, mean over h
+    """the LaND planner (land/planner.py)"""
+    num_samples: int = option(8192, "N, sampled action sequences", rule=flags.at_least(1))
+    sigma: float = option(1.0, "noise scale, in half action ranges", rule=flags.NON_NEGATIVE)
+    beta: float = option(0.5, "noise filter coefficient", rule=flags.between(0, 1))
+    gamma: float = option(50.0, "reward-weighting temperature", rule=flags.NON_NEGATIVE)
+    alpha: float = option(0.0, "weight of the goal-heading term of eq. 2 (0: no junctions to choose at)",
+                          rule=flags.NON_NEGATIVE)
+    goal: float = option(0.0, "goal heading change g (rad)", rule=flags.FINITE)
+    code_cost: bool = option(False, "the original code's cost: 0.5^h weights (sum H), + 0.05 a^2, mean over the "
+                                    "horizon")
     disagreement: float = 0.0  # weight of an ensemble's spread in the cost (land/ensemble.py; 0: the paper's)
     chunk: int = 2048  # samples per rollout chunk (cache-sized)
-    fused: bool = True  # the fused C kernels (land/kernels.py) for the stages where they measure faster here
-    seed: int = 0
-
-
-def add_arguments(parser) -> None:
-    """The planner's settings as command-line options, for every script that drives with LaND."""
-    cfg = PlannerConfig()
-    g = parser.add_argument_group("the LaND planner (land/planner.py)")
-    g.add_argument("--num-samples", type=int, default=cfg.num_samples, help="N, sampled action sequences")
-    g.add_argument("--sigma", type=float, default=cfg.sigma, help="noise scale, in half action ranges")
-    g.add_argument("--beta", type=float, default=cfg.beta, help="noise filter coefficient")
-    g.add_argument("--gamma", type=float, default=cfg.gamma, help="reward-weighting temperature")
-    g.add_argument("--alpha", type=float, default=cfg.alpha, help="weight of the goal-heading term of eq. 2")
-    g.add_argument("--goal", type=float, default=cfg.goal, help="goal heading change g (rad)")
-    g.add_argument("--code-cost", action="store_true",
-                   help="the original code's cost: 0.5^h weights, + 0.05 a^2, mean over the horizon")
-    g.add_argument("--no-fused-kernels", dest="fused", action="store_false",
-                   help="run the rollout in PyTorch ops only, not the fused C kernels of land/kernels.py")
-
-
-def config_of(args, seed: int | None = None) -> "PlannerConfig":
-    """The PlannerConfig of parsed options; the sampling noise is seeded with `seed`, by default the
-    script's --seed (0 where it has none), so a run's --seed reaches the planner."""
-    if args.num_samples < 1:
-        raise ValueError("--num-samples must be positive")
-    if seed is None:
-        seed = getattr(args, "seed", None) or 0
-    return PlannerConfig(num_samples=args.num_samples, sigma=args.sigma, beta=args.beta, gamma=args.gamma,
-                         alpha=args.alpha, goal=args.goal, code_cost=args.code_cost, fused=args.fused,
-                         seed=seed)
+    fused: bool = option(True, "run the rollout in PyTorch ops only, not the fused C kernels of land/kernels.py "
+                               "(by default they take the stages where they measure faster here)",
+                         flag="--no-fused-kernels")
+    seed: int = 0  # the sampling noise's; each script gives its own --seed
 
 
 # What the kernels may take: the action embedding; each step's cell and head; or the whole rollout,

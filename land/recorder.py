@@ -57,6 +57,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import image_stats
 from .dataset import (
     FEATURES,
     SCHEMA_KEY,
@@ -77,7 +78,6 @@ from .dataset import (
     unfinished_segments,
     write_segment,
 )
-from . import image_stats
 from .spec import FPS
 
 # lerobot's stats take a histogram of next.done and the intervention flags, and numpy says once

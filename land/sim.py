@@ -6,13 +6,14 @@ map-reading reference policy. Everything else in land imports this module lazily
 asked for, so sim2d (which imports land.spec alone) is never loaded for the real robot.
 """
 
-import argparse
+from dataclasses import dataclass
 
 import numpy as np
 
 import sim2d
 from sim2d.render import CAMERA_FORWARD, world_to_top_down
 
+from .config import option
 from .robot import Observation
 from .spec import REASON_NONE
 
@@ -95,14 +96,9 @@ def scripted_policy(robot, name: str = "scripted") -> sim2d.ScriptedPolicy:
     return sim2d.ScriptedPolicy(env)
 
 
-def _scene_length(text: str) -> float:
-    value = float(text)
-    if not value >= 50:  # also refuses nan
-        raise argparse.ArgumentTypeError("must be at least 50 m")
-    return value
-
-
-def add_arguments(parser) -> None:
-    """The simulator's options, for every script that can drive it."""
-    parser.add_argument("--scene-length", type=_scene_length, metavar="M",
-                        help=f"metres per sim scene (default {sim2d.scene.SCENE_LENGTH:g}: sim2d/scene.py)")
+@dataclass
+class SimConfig:
+    """the simulator (sim2d/)"""
+    scene_length: float | None = option(None, f"metres per sim scene (default {sim2d.scene.SCENE_LENGTH:g}: "
+                                              "sim2d/scene.py)", rule=(lambda v: v >= 50, "at least 50 m"),
+                                        metavar="M")

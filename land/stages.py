@@ -1,6 +1,7 @@
 """The stage scripts run in-process, as algorithm1.py, reproduce.py and the studies in tools/ chain
-them: step() runs one (script.main(argv)) unless it finished before; run_chains() runs independent
-chains of stages in worker processes; SEED_STRIDE is how far a run's --seed moves the scenes it drives."""
+them: step() runs one, given its config (collect.CollectConfig, train.TrainConfig ...: script.run(config)),
+unless it finished before; run_chains() runs independent chains of stages in worker processes;
+SEED_STRIDE is how far a run's --seed moves the scenes it drives."""
 
 import importlib
 import os
@@ -11,34 +12,39 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
+from . import config
+
 SEED_STRIDE = 1_000  # --seed k moves every collection's scenes, and the test sidewalks, by k x this
 
 
-def step(name: str, main, argv: list[str], output: Path, fresh: bool) -> None:
-    """Run one stage (script.main(argv)) unless it finished before. A stage that was interrupted
-    (a partial dataset loads fine, so its existence proves nothing) is redone from scratch: so train.py
-    and evaluate.py stages are given --overwrite, since the files a redo replaces are its own."""
-    print(f"\n$ python {name}.py {shlex.join(argv)}", flush=True)
+def step(stage, output: Path, fresh: bool) -> None:
+    """Run one stage, given its config, unless it finished before: the script that defines the config's
+    class runs it (script.run(config)), after the equivalent command line is printed. A stage that was
+    interrupted (a partial dataset loads fine, so its existence proves nothing) is redone from scratch: so
+    train.py and evaluate.py stages are given overwrite=True, since the files a redo replaces are their own."""
+    script = importlib.import_module(type(stage).__module__)
+    command = [f"{script.__name__}.py", *config.argv(stage)]
+    print(f"\n$ python {shlex.join(command)}", flush=True)
     done = output.with_name(output.name + ".done")  # written only once the stage has finished
     if done.exists() and output.exists() and not fresh:
         print(f"  (skipped: {output} exists)")
         return
+    config.check(stage)
     if output.exists():
         shutil.rmtree(output) if output.is_dir() else output.unlink()
     done.unlink(missing_ok=True)
     start = time.monotonic()
-    status = main(argv)
+    status = script.run(stage)
     if status:
-        raise SystemExit(f"{name}.py failed with exit status {status}")
-    done.write_text(shlex.join([name, *argv]) + "\n")
+        raise SystemExit(f"{command[0]} failed with exit status {status}")
+    done.write_text(shlex.join(command) + "\n")
     print(f"  ({time.monotonic() - start:.0f} s)")
 
 
 def run_chain(chain: list[tuple], fresh: bool) -> None:
-    """Stages (name, argv, output) one after another, in this process; name is the script's
-    (collect, train, evaluate: its main(argv) runs)."""
-    for name, argv, output in chain:
-        step(name, importlib.import_module(name).main, argv, output, fresh)
+    """Stages (config, output) one after another, in this process."""
+    for stage, output in chain:
+        step(stage, output, fresh)
 
 
 def use_share_of_cores(jobs: int) -> None:

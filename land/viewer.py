@@ -7,20 +7,25 @@ with `rerun run.rrd` where there is no display. The timeline is the control step
 and the heading change are plotted against it.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from .config import option
 from .spec import REASON_NAMES
 
 EXECUTED = (60, 140, 255)  # the executed plan's colour, outside the green-red scale
 
 
-def add_arguments(parser) -> None:
-    parser.add_argument("--rerun", action="store_true", help="live view in the rerun viewer")
-    parser.add_argument("--rrd", help="save the live view to this .rrd file instead (no display needed)")
+@dataclass
+class ViewerConfig:
+    """the live view (rerun-sdk)"""
+    rerun: bool = option(False, "live view in the rerun viewer")
+    rrd: str | None = option(None, "save the live view to this .rrd file instead (no display needed)")
 
 
-def from_args(args, app: str, robot) -> "Viewer | None":
-    return Viewer(app, robot, rrd=args.rrd, spawn=args.rerun) if args.rerun or args.rrd else None
+def open_viewer(config: ViewerConfig, app: str, robot) -> "Viewer | None":
+    return Viewer(app, robot, rrd=config.rrd, spawn=config.rerun) if config.rerun or config.rrd else None
 
 
 def colours(prob: np.ndarray) -> np.ndarray:

@@ -175,7 +175,7 @@ class SidewalkEnv(gym.Env):
         pose, whether the monitor would have disengaged by each step (K, H). The robot is put back."""
         pose, body = self.pose, self.body
         out = np.zeros(actions.shape, bool)
-        truth = lambda: self._check(load_ground=False)  # noqa: E731 (the exact monitor, never a person's)
+        truth = lambda: self._check(load_ground=False)
         for k, seq in enumerate(actions):
             self.place(pose[:2], pose[2])
             for h, turn in enumerate(seq):

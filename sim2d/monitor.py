@@ -24,7 +24,7 @@ step the same world (tests/test_monitor.py). The monitor's randomness has its ow
 never moves the person's resets.
 """
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 import pymunk
@@ -40,10 +40,20 @@ NOTICED_AFTER_M = 3.0  # a missed failure that lasts this long is noticed after 
 
 @dataclass(frozen=True)
 class MonitorConfig:
-    delay: float = 0.0  # m between a failure and the disengagement
-    miss: float = 0.0  # probability a failure goes unnoticed
-    false_alarms: float = 0.0  # disengagements per 100 m without a failure
-    margin: float = 0.0  # m: > 0 cautious, < 0 lenient
+    """the simulated safety monitor as a person (sim2d/monitor.py; default: exact)"""
+    # the command line's help and ranges in the metadata (land/config.py reads them; sim2d imports no land)
+    delay: float = field(default=0.0, metadata=dict(
+        help=f"metres driven between a failure and the disengagement (0-{NOTICED_AFTER_M:g})", metavar="M",
+        rule=(lambda v: 0 <= v <= NOTICED_AFTER_M, f"in [0, {NOTICED_AFTER_M:g}]")))
+    miss: float = field(default=0.0, metadata=dict(
+        help=f"probability that a failure goes unnoticed (one lasting {NOTICED_AFTER_M:g} m is noticed all the "
+             "same), in [0, 1)", metavar="P", rule=(lambda v: 0 <= v < 1, "in [0, 1)")))
+    false_alarms: float = field(default=0.0, metadata=dict(
+        help="disengagements per 100 m of safe driving, with no failure (reason human; 0-50)", metavar="R",
+        rule=(lambda v: 0 <= v <= 50, "in [0, 50]")))
+    margin: float = field(default=0.0, metadata=dict(
+        help="> 0 cautious: disengage within M metres of a failure; < 0 lenient: only |M| metres into one "
+             "(-0.2 to 0.5)", metavar="M", rule=(lambda v: -0.2 <= v <= 0.5, "in [-0.2, 0.5]")))
     seed: int = 0  # the monitor's own randomness (misses, false alarms)
 
     @property
@@ -138,31 +148,6 @@ class MonitoredEnv(SidewalkEnv):
         if self._failing_m >= NOTICED_AFTER_M - 1e-9:  # missed or too shallow for a lenient eye, it lasted
             return truth
         return REASON_NONE
-
-
-# --- command line (collect.py) -------------------------------------------------------------------
-# each flag's range (low, high, high left out); collect.py checks them with land/flags.between
-RANGES = {"monitor_delay": (0, NOTICED_AFTER_M, False), "monitor_miss": (0, 1, True),
-          "monitor_false_alarms": (0, 50, False), "monitor_margin": (-0.2, 0.5, False)}
-
-
-def add_arguments(parser) -> None:
-    g = parser.add_argument_group("the simulated safety monitor as a person (sim2d/monitor.py; default: exact)")
-    g.add_argument("--monitor-delay", type=float, default=0.0, metavar="M",
-                   help=f"metres driven between a failure and the disengagement (0-{NOTICED_AFTER_M:g})")
-    g.add_argument("--monitor-miss", type=float, default=0.0, metavar="P",
-                   help=f"probability that a failure goes unnoticed (one lasting {NOTICED_AFTER_M:g} m is "
-                        "noticed all the same), in [0, 1)")
-    g.add_argument("--monitor-false-alarms", type=float, default=0.0, metavar="R",
-                   help="disengagements per 100 m of safe driving, with no failure (reason human; 0-50)")
-    g.add_argument("--monitor-margin", type=float, default=0.0, metavar="M",
-                   help="> 0 cautious: disengage within M metres of a failure; < 0 lenient: only |M| metres "
-                        "into one (-0.2 to 0.5)")
-
-
-def config_of(args, seed: int = 0) -> MonitorConfig:
-    return MonitorConfig(delay=args.monitor_delay, miss=args.monitor_miss, false_alarms=args.monitor_false_alarms,
-                         margin=args.monitor_margin, seed=seed)
 
 
 def install(robot, config: MonitorConfig) -> None:

@@ -1,12 +1,10 @@
 import os
-import sys
 from pathlib import Path
+
+import pytest
 
 os.environ["HF_HUB_OFFLINE"] = "1"  # tests never download anything
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import pytest  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -58,7 +58,7 @@ def test_two_processes_agree_learn_and_only_the_first_writes(small_dataset, tmp_
     one = _run(_accelerate(1) + argv + ["--out", str(tmp_path / "one")])
     assert plain.returncode == 0 and one.returncode == 0, (plain.stderr[-2000:], one.stderr[-2000:])
     weights = {name: load_file(str(tmp_path / name / "model.safetensors")) for name in ("plain", "one", "two")}
-    same = lambda a, b: all(torch.equal(weights[a][k], weights[b][k]) for k in weights[a])  # noqa: E731
+    same = lambda a, b: all(torch.equal(weights[a][k], weights[b][k]) for k in weights[a])
     assert same("plain", "one")  # one process under the launcher: train.py as run plainly, bit for bit
     assert not same("plain", "two")  # the second process's batches counted
 

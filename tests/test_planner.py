@@ -271,16 +271,16 @@ def test_the_fastest_path_is_chosen_and_plans_as_pytorch_does(model, fresh_cache
 
 
 def test_no_fused_kernels_forces_pytorch_without_measuring(model, timings):
-    import argparse
+    import plan
+    from land import config
 
-    from land.planner import add_arguments, config_of
+    def planner_of(argv):
+        return config.parse(plan.PlanConfig, ["--sim", "--checkpoint", "m.safetensors", *argv]).planner
 
-    parser = argparse.ArgumentParser()
-    add_arguments(parser)
-    planner = Planner(model, config_of(parser.parse_args(["--no-fused-kernels", "--num-samples", "64"])))
+    planner = Planner(model, planner_of(["--no-fused-kernels", "--num-samples", "64"]))
     assert planner.rollout.kernels is None and planner.rollout.fused == () and planner.choice is None
     assert timings == []
-    assert config_of(parser.parse_args([])).fused  # by default: the kernels where they measured faster
+    assert planner_of([]).fused  # by default: the kernels where they measured faster
 
 
 def test_the_planner_steers_away_from_what_the_model_predicts_disengages(model):
@@ -328,21 +328,28 @@ def _first_turn(model, config) -> float:
 
 
 @pytest.mark.parametrize("script", ["plan", "collect", "evaluate"])
-def test_every_scripts_seed_reaches_the_planner(model, script):
+def test_every_scripts_seed_reaches_the_planner(model, script, tmp_path, monkeypatch):
+    """Each script that drives with LaND, run for a few steps: its --seed seeds the planner's noise."""
     import importlib
 
-    from land.planner import config_of
+    from land.model import save
 
-    where = {"plan": ["--sim", "--checkpoint", "m.safetensors"], "collect": ["--sim", "--out", "d"],
-             "evaluate": ["--sim"]}[script]
-    parse = importlib.import_module(script).parse_args
+    checkpoint = tmp_path / "model.safetensors"
+    save(checkpoint, model, "land", model.config, {})
+    seeds, init = [], Planner.__init__
 
-    def config(seed):
-        return config_of(parse(where + ["--seed", str(seed), "--num-samples", "64"]))
+    def recording(self, model, config=PlannerConfig()):
+        seeds.append((config.seed, config.num_samples))
+        init(self, model, config)
 
-    assert config(7).seed == 7
-    assert _first_turn(model, config(7)) == _first_turn(model, config(7))
-    assert _first_turn(model, config(7)) != _first_turn(model, config(8))
+    monkeypatch.setattr(Planner, "__init__", recording)
+    argv = {"plan": ["--sim", "--checkpoint", str(checkpoint)],
+            "collect": ["--sim", "--policy", f"land={checkpoint}", "--out", str(tmp_path / "d")],
+            "evaluate": ["--sim", "--policy", f"land={checkpoint}", "--out", str(tmp_path / "r")]}[script]
+    assert importlib.import_module(script).main(argv + ["--seed", "7", "--num-samples", "64", "--km", "0.005"]) == 0
+    assert seeds == [(7, 64)]
+    assert _first_turn(model, PlannerConfig(num_samples=64, seed=7)) != _first_turn(model, PlannerConfig(
+        num_samples=64, seed=8))
 
 
 def test_make_policy_seeds_the_planner(model, tmp_path):

@@ -6,7 +6,6 @@ import contextlib
 import io
 import json
 import shutil
-import sys
 from pathlib import Path
 
 import av
@@ -16,16 +15,13 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-import convert_hdf5  # noqa: E402
-import offline_eval  # noqa: E402
-
-import evaluate  # noqa: E402
-import train  # noqa: E402
-from land.camera import Preprocess  # noqa: E402
-from land.dataset import load, read_info, stretches  # noqa: E402
-from land.model import read_metadata  # noqa: E402
-from land.spec import REASON_HUMAN, REASON_NONE  # noqa: E402
+import evaluate
+import train
+from land.camera import Preprocess
+from land.dataset import load, read_info, stretches
+from land.model import read_metadata
+from land.spec import REASON_HUMAN, REASON_NONE
+from tools import convert_hdf5, offline_eval
 
 W, H = 320, 240  # the calibration's 4:3 at half size: quick to encode, the intrinsics scale with it
 
@@ -116,7 +112,7 @@ def authors(tmp_path_factory):
 def episodes(root: Path) -> dict:
     """The converted columns, read straight from the parquet files."""
     table = pq.read_table(sorted((root / "data").glob("*/*.parquet")))
-    col = lambda name: np.stack(table.column(name).to_numpy(zero_copy_only=False))  # noqa: E731
+    col = lambda name: np.stack(table.column(name).to_numpy(zero_copy_only=False))
     return {name: col(name) for name in ("episode_index", "action", "pose", "next.done", "reason", "scene_seed")}
 
 

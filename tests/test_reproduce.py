@@ -29,66 +29,90 @@ def test_the_tiny_reproduction_writes_every_artefact(tmp_path):
     assert {p.name for p in data.iterdir()} >= {"random", "by_land", "by_bc", "by_kendall", "table2_seed0"}
 
 
-def test_a_finished_stage_is_skipped_and_an_interrupted_one_redone(tmp_path):
+def test_a_finished_stage_is_skipped_and_an_interrupted_one_redone(tmp_path, monkeypatch):
+    import collect
     from land.stages import step
 
     out, calls = tmp_path / "dataset", []
 
-    def interrupted(argv):
+    def interrupted(cfg):
         out.mkdir()  # a partial dataset: it exists, but the stage never finished
         raise KeyboardInterrupt
 
-    def stage(argv):
-        calls.append(argv)
+    def stage(cfg):
+        calls.append(cfg.km)
         out.mkdir(exist_ok=True)
         return 0
 
-    try:
-        step("collect", interrupted, [], out, fresh=False)
-    except KeyboardInterrupt:
-        pass
-    step("collect", stage, ["a"], out, fresh=False)  # redone, although its output exists
-    step("collect", stage, ["b"], out, fresh=False)  # skipped: finished
-    assert calls == [["a"]]
-    step("collect", stage, ["c"], out, fresh=True)
-    assert calls == [["a"], ["c"]]
+    def config(km):
+        return collect.CollectConfig(sim=True, policy="random", km=km, out=str(out))
+
+    monkeypatch.setattr(collect, "run", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        step(config(1.0), out, fresh=False)
+    monkeypatch.setattr(collect, "run", stage)
+    step(config(2.0), out, fresh=False)  # redone, although its output exists
+    step(config(3.0), out, fresh=False)  # skipped: finished
+    assert calls == [2.0]
+    step(config(4.0), out, fresh=True)
+    assert calls == [2.0, 4.0]
+    assert (out.parent / "dataset.done").read_text().split() == ["collect.py", "--sim", "--policy", "random",
+                                                                "--km", "4.0", "--out", str(out)]
+
+
+def test_a_bad_stage_config_is_refused_before_its_output_is_touched(tmp_path):
+    import train
+    from land.stages import step
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "model.safetensors").write_text("an earlier run's")
+    with pytest.raises(ValueError, match="--steps must be >= 1, not 0"):
+        step(train.TrainConfig(data=["x"], steps=0, out=str(run)), run / "model.safetensors", fresh=True)
+    assert (run / "model.safetensors").read_text() == "an earlier run's"
 
 
 def test_a_redone_stage_replaces_its_own_run_and_results(small_dataset, tmp_path):
     """train.py and evaluate.py refuse to overwrite without --overwrite: the stages that redo pass it."""
     import evaluate
-    import train
     from land.stages import step
 
     run, where = tmp_path / "runs" / "land_seed0", tmp_path / "results" / "table1_seed0"
-    train_argv = reproduce.train_argv("land", [str(small_dataset)], run, reproduce.TINY, seed=0, steps=2)
-    eval_argv = reproduce.evaluate_argv(["straight"], 0.03, evaluate.TEST_SEED_BASE, where, reproduce.TINY)
+    train_config = reproduce.train_config("land", [str(small_dataset)], run, reproduce.TINY, seed=0, steps=2)
+    eval_config = reproduce.evaluate_config(["straight"], 0.03, evaluate.TEST_SEED_BASE, where, reproduce.TINY)
     for fresh in (False, True):  # finished, then redone
-        step("train", train.main, train_argv, run / "model.safetensors", fresh)
-        step("evaluate", evaluate.main, eval_argv, where / "results.json", fresh)
+        step(train_config, run / "model.safetensors", fresh)
+        step(eval_config, where / "results.json", fresh)
         assert (run / "log.jsonl").read_text() != "stale" and (where / "table.md").read_text() != "stale"
         (run / "log.jsonl").write_text("stale")  # what the redo must replace
         (where / "table.md").write_text("stale")
 
 
-def test_algorithm1_passes_overwrite_to_the_stages_it_redoes(tmp_path, monkeypatch):
-    import algorithm1
+def fake_stages(monkeypatch, seen: list) -> None:
+    """collect, train and evaluate's run(config) record their config and run nothing; each config's
+    printed command line, parsed by the script's own parser, gives that config back."""
     import collect
     import evaluate
     import train
+    from land import config
 
-    seen = []
-
-    def fake(script, parse):
-        def main(argv):
-            args = parse(argv)  # the script's real parser: the command line is valid
-            seen.append((script, args))
-            Path(args.out).mkdir(parents=True, exist_ok=True)
+    def fake(module):
+        def run(cfg):
+            assert config.parse(type(cfg), config.argv(cfg)) == cfg
+            seen.append((module.__name__, cfg))
+            Path(cfg.out).mkdir(parents=True, exist_ok=True)
             return 0
-        return main
+        return run
 
     for module in (collect, train, evaluate):
-        monkeypatch.setattr(module, "main", fake(module.__name__, module.parse_args))
+        monkeypatch.setattr(module, "run", fake(module))
+
+
+def test_algorithm1_passes_overwrite_to_the_stages_it_redoes(tmp_path, monkeypatch):
+    import algorithm1
+
+    seen = []
+    fake_stages(monkeypatch, seen)
     algorithm1.run(algorithm1.QUICK, tmp_path / "data", tmp_path / "runs", tmp_path / "results", fresh=True)
     assert [script for script, _ in seen] == ["collect"] * 3 + ["train", "collect", "train", "evaluate"]
     assert all(args.overwrite for script, args in seen if script != "collect")
@@ -96,22 +120,9 @@ def test_algorithm1_passes_overwrite_to_the_stages_it_redoes(tmp_path, monkeypat
 
 def test_algorithm1_seed_and_set_move_the_scenes_and_change_the_scale(tmp_path, monkeypatch):
     import algorithm1
-    import collect
-    import evaluate
-    import train
 
     seen = []
-
-    def fake(module):  # the script's real parser; nothing runs
-        def main(argv):
-            args = module.parse_args(argv)
-            seen.append((module.__name__, args))
-            Path(args.out).mkdir(parents=True, exist_ok=True)
-            return 0
-        return main
-
-    for module in (collect, train, evaluate):
-        monkeypatch.setattr(module, "main", fake(module))
+    fake_stages(monkeypatch, seen)
     monkeypatch.chdir(tmp_path)
     assert algorithm1.main(["--quick", "--seed", "2", "--set", "rounds=2", "noisy_km=0.2", "--jobs", "1"]) == 0
     scripts = [script for script, _ in seen]

@@ -314,16 +314,15 @@ def test_a_replayed_command_keeps_neither_the_motion_nor_the_session_going():
 
 CHILD = """
 import sys
-sys.path.insert(0, sys.argv[1])
 from land.drive import drive
 from land.jackal import Jackal
 
 def policy(obs):
-    if sys.argv[4] == "exception" and obs.odometry > 0.5:
+    if sys.argv[3] == "exception" and obs.odometry > 0.5:
         raise RuntimeError("the policy failed")
     return 0.0
 
-robot = Jackal(sys.argv[2], camera=sys.argv[3], speed=1.0)
+robot = Jackal(sys.argv[1], camera=sys.argv[2], speed=1.0)
 robot.connect()
 drive(robot, policy, float("inf"))  # no try/finally here: the driver itself stops the robot at exit
 """
@@ -332,7 +331,7 @@ drive(robot, policy, float("inf"))  # no try/finally here: the driver itself sto
 @pytest.mark.parametrize("ending", ["ctrl-c", "exception"])
 def test_the_laptop_sends_a_stop_on_ctrl_c_and_on_an_exception(still, ending):
     with JackalEmulator(watchdog_s=0.3) as emulator:
-        child = subprocess.Popen([sys.executable, "-c", CHILD, str(ROOT), emulator.port, still, ending],
+        child = subprocess.Popen([sys.executable, "-c", CHILD, emulator.port, still, ending],
                                  stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
         wait_until(lambda: emulator.odometry > 0.3, 10.0)  # driving
         if ending == "ctrl-c":

@@ -118,8 +118,9 @@ def test_land_imports_no_script():
 
 
 def test_a_script_uses_another_script_only_as_a_stage():
-    """algorithm1.py, reproduce.py and tools/ run collect/train/evaluate through their main(); any other
-    name they need lives in land/ or sim2d/ (issue 13: no script imports another for helpers)."""
+    """algorithm1.py, reproduce.py and tools/ run collect/train/evaluate as stages: their config class
+    (XConfig), given to land.stages.step, which calls run(config), or their main(argv); any other name
+    they need lives in land/ or sim2d/ (issue 13: no script imports another for helpers)."""
     used = []
     for name, path in project_modules().items():
         tree = ast.parse(path.read_text())
@@ -127,7 +128,8 @@ def test_a_script_uses_another_script_only_as_a_stage():
             if isinstance(node, ast.ImportFrom) and node.module in SCRIPTS and not node.level:
                 used.append(f"{name}: from {node.module} import {', '.join(a.name for a in node.names)}")
             if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in SCRIPTS
-                    and node.attr != "main" and node.value.id != name):
+                    and node.attr not in ("main", "run") and not node.attr.endswith("Config")
+                    and node.value.id != name):
                 imported = any(isinstance(n, ast.Import) and node.value.id in {a.name for a in n.names}
                                for n in ast.walk(tree))
                 if imported:

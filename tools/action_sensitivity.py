@@ -11,14 +11,12 @@ than straight ahead, and finds different turns safest on different images.
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from land.model import load  # noqa: E402
-from sim2d import TEST_SEED_BASE, ScriptedPolicy, SidewalkEnv  # noqa: E402
+from land.model import load
+from sim2d import TEST_SEED_BASE, ScriptedPolicy, SidewalkEnv
 
 TURNS = (-0.4, -0.2, 0.0, 0.2, 0.4)  # rad per 0.5 m step, held for the whole horizon
 

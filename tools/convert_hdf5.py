@@ -18,13 +18,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from land import flags  # noqa: E402
-from land import real_data as R  # noqa: E402
-from land.camera import CameraError, Fisheye, Preprocess  # noqa: E402
-from land.dataset import DatasetError, Frame, push_to_hub  # noqa: E402
-from land.recorder import Recorder  # noqa: E402
-from land.spec import REASON_HUMAN, REASON_NONE, STEP_M  # noqa: E402
+from land import flags
+from land import real_data as R
+from land.camera import CameraError, Fisheye, Preprocess
+from land.dataset import DatasetError, Frame, push_to_hub
+from land.recorder import Recorder
+from land.spec import REASON_HUMAN, REASON_NONE, STEP_M
 
 SUFFIXES = (".hdf5", ".h5")  # the authors' reader takes *.hdf5
 

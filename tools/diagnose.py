@@ -24,13 +24,12 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from land.metrics import auroc, reason_counts  # noqa: E402
-from land.model import load  # noqa: E402
-from land.planner import Planner, PlannerConfig  # noqa: E402
-from land.sim import SimRobot  # noqa: E402
-from land.spec import STEP_M  # noqa: E402
-from sim2d import TEST_SEED_BASE  # noqa: E402
+from land.metrics import auroc, reason_counts
+from land.model import load
+from land.planner import Planner, PlannerConfig
+from land.sim import SimRobot
+from land.spec import STEP_M
+from sim2d import TEST_SEED_BASE
 
 
 class Truth:

@@ -28,22 +28,21 @@ import json
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+import numpy as np
+import torch
 
-import train  # noqa: E402
-from land import ensemble as E  # noqa: E402
-from land import stages  # noqa: E402
-from land.dataset import load  # noqa: E402
-from land.drive import run  # noqa: E402
-from land.metrics import auroc  # noqa: E402
-from land.planner import PlannerConfig  # noqa: E402
-from land.recorder import Recorder  # noqa: E402
-from land.sim import SimRobot  # noqa: E402
-from land.windows import Windows  # noqa: E402
-from sim2d import TEST_SEED_BASE, ScriptedPolicy  # noqa: E402
-from tools.monitor_study import FIRST_SCENES  # noqa: E402
+import train
+from land import ensemble as E
+from land import stages
+from land.dataset import load
+from land.drive import run
+from land.metrics import auroc
+from land.planner import PlannerConfig
+from land.recorder import Recorder
+from land.sim import SimRobot
+from land.windows import Windows
+from sim2d import TEST_SEED_BASE, ScriptedPolicy
+from tools.monitor_study import FIRST_SCENES
 
 TAKEOVER_M = 2.0  # the person drives this far after a request
 LAMBDAS = (1.0, 3.0)
@@ -72,10 +71,9 @@ def members_of(seed: int, args) -> list[Path]:
     paths = [Path("runs") / args.monitor_root / name / "model.safetensors"]
     for j in range(1, args.members):
         out = Path("runs") / args.root / f"s{seed}_m{j}"
-        stages.step("train", train.main, ["--data", *data, "--steps", str(args.steps), "--batch-size", "32",
-                                              "--eval-every", str(max(args.steps // 3, 1)),
-                                              "--seed", str(seed + 100 * j), "--out", str(out), "--overwrite"],
-                        out / "model.safetensors", False)
+        stages.step(train.TrainConfig(data=data, steps=args.steps, batch_size=32, eval_every=max(args.steps // 3, 1),
+                                      seed=seed + 100 * j, out=str(out), overwrite=True), out / "model.safetensors",
+                    False)
         paths.append(out / "model.safetensors")
     return paths
 

@@ -18,11 +18,10 @@ import shutil
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from land import flags  # noqa: E402
-from land.dataset import CARD, DatasetError, load, push_to_hub  # noqa: E402
-from land.model import CheckpointError, load_state  # noqa: E402
-from land.policies import HUB, fetch, one_line  # noqa: E402
+from land import flags
+from land.dataset import CARD, DatasetError, load, push_to_hub
+from land.model import CheckpointError, load_state
+from land.policies import HUB, fetch, one_line
 
 METHODS = {"land": "LaND's disengagement model f(o_t, a_t:t+H) -> P(disengaged at t..t+H) (eq. 1), driven by its "
                    "MPC planner (eqs. 2-3)",

@@ -19,12 +19,9 @@ import sys
 import threading
 import time
 import tty
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from land import protocol as P  # noqa: E402
-from land.robot_side import RobotSide  # noqa: E402
+from land import protocol as P
+from land.robot_side import RobotSide
 
 
 class JackalEmulator:

@@ -21,15 +21,14 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import torch  # noqa: E402
+import torch
 
-from land import stages  # noqa: E402
-from land.drive import run  # noqa: E402
-from land.model import load  # noqa: E402
-from land.planner import Planner, PlannerConfig  # noqa: E402
-from land.sim import SimRobot  # noqa: E402
-from sim2d.junctions import JunctionEnv  # noqa: E402
+from land import stages
+from land.drive import run
+from land.model import load
+from land.planner import Planner, PlannerConfig
+from land.sim import SimRobot
+from sim2d.junctions import JunctionEnv
 
 ALPHAS = (0.0, 0.3, 1.0, 3.0, 10.0)
 

@@ -22,22 +22,23 @@ import statistics
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+import numpy as np
+import torch
 
-import collect  # noqa: E402
-import evaluate  # noqa: E402
-import train  # noqa: E402
-from land import stages  # noqa: E402
-from land.dataset import load  # noqa: E402
-from land.ensemble import ece, window_predictions  # noqa: E402
-from land.metrics import auroc  # noqa: E402
-from land.model import load as load_model  # noqa: E402
-from land.model import read_metadata  # noqa: E402
-from land.spec import REASON_NAMES  # noqa: E402
-from sim2d import TEST_SEED_BASE  # noqa: E402
-from tools import ranking  # noqa: E402
+import collect
+import evaluate
+import train
+from land import stages
+from land.dataset import load
+from land.ensemble import ece, window_predictions
+from land.metrics import auroc
+from land.model import load as load_model
+from land.model import read_metadata
+from land.planner import PlannerConfig
+from land.spec import REASON_NAMES
+from sim2d import TEST_SEED_BASE
+from sim2d.monitor import MonitorConfig
+from tools import ranking
 
 # One habit at a time, one clear level each (both directions for the margin), around the exact monitor.
 SETTINGS = {"exact": ("exact", 0.0), "delay=2": ("delay", 2.0), "miss=0.5": ("miss", 0.5),
@@ -67,9 +68,9 @@ def parse_args(argv=None):
     return p.parse_args(argv)
 
 
-def monitor_flags(setting: str) -> list[str]:
+def monitor_of(setting: str) -> MonitorConfig:
     habit, value = SETTINGS[setting]
-    return [] if habit == "exact" else [f"--monitor-{habit.replace('_', '-')}", str(value)]
+    return MonitorConfig() if habit == "exact" else MonitorConfig(**{habit: value})
 
 
 def run_one(setting: str, seed: int, args) -> None:
@@ -79,26 +80,25 @@ def run_one(setting: str, seed: int, args) -> None:
     for policy, km in (("random", args.random_km), ("straight", args.straight_km)):
         out = data / policy
         first = FIRST_SCENES[policy] + stages.SEED_STRIDE * seed
-        stages.step("collect", collect.main, ["--sim", "--policy", policy, "--km", str(km), "--seed", str(first),
-                                                  *monitor_flags(setting), "--out", str(out)], out, False)
+        stages.step(collect.CollectConfig(sim=True, policy=policy, km=km, seed=first, monitor=monitor_of(setting),
+                                          out=str(out)), out, False)
         sets.append(str(out))
     model = runs / "model.safetensors"
-    stages.step("train", train.main, ["--data", *sets, "--steps", str(args.steps), "--batch-size", "32",
-                                          "--eval-every", str(max(args.steps // 3, 1)), "--seed", str(seed),
-                                          "--out", str(runs), "--overwrite"], model, False)
-    test = str(TEST_SEED_BASE + stages.SEED_STRIDE * seed)
+    stages.step(train.TrainConfig(data=sets, steps=args.steps, batch_size=32, eval_every=max(args.steps // 3, 1),
+                                  seed=seed, out=str(runs), overwrite=True), model, False)
+    test = TEST_SEED_BASE + stages.SEED_STRIDE * seed
     policies = [f"land={model}"] + (["straight"] if setting == "exact" else [])  # straight: once per seed
-    stages.step("evaluate", evaluate.main, ["--sim", "--policy", *policies, "--km", str(args.eval_km),
-                                                "--num-samples", str(args.num_samples), "--seed", test,
-                                                "--out", str(results), "--overwrite"], results / "results.json", False)
+    stages.step(evaluate.EvaluateConfig(sim=True, policy=policies, km=args.eval_km,
+                                        planner=PlannerConfig(num_samples=args.num_samples), seed=test,
+                                        out=str(results), overwrite=True), results / "results.json", False)
 
 
 def truth_set(seed: int, args) -> Path:
     """Random driving on test sidewalks (not those evaluate.py drives) labelled by the exact monitor."""
     out = Path("data") / "beyond" / f"truth_test_s{seed}"
     first = TEST_SEED_BASE + stages.SEED_STRIDE * seed + 500
-    stages.step("collect", collect.main, ["--sim", "--policy", "random", "--km", str(args.truth_km),
-                                              "--seed", str(first), "--out", str(out)], out, False)
+    stages.step(collect.CollectConfig(sim=True, policy="random", km=args.truth_km, seed=first, out=str(out)), out,
+                False)
     return out
 
 

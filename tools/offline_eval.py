@@ -12,40 +12,40 @@ heading change beside the recorded one. Beyond it: the model's AUROC on the reco
 split); other data, never seen in training, is scored whole.
 """
 
-import argparse
 import json
 import sys
+from dataclasses import dataclass, replace
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from land import flags, planner  # noqa: E402
-from land import model as M  # noqa: E402
-from land.dataset import DatasetError, load  # noqa: E402
-from land.metrics import auroc  # noqa: E402
-from land.planner import Planner, paths_of  # noqa: E402
-from land.windows import Windows, split_by_stretch  # noqa: E402
+from land import config, flags
+from land import model as M
+from land.config import nested, option
+from land.dataset import DatasetError, load
+from land.metrics import auroc
+from land.planner import Planner, PlannerConfig, paths_of
+from land.windows import Windows, split_by_stretch
 
 
-def parse_args(argv=None):
-    p = flags.Parser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--data", nargs="+", required=True, help="datasets in our format (e.g. from tools/convert_hdf5.py)")
-    p.add_argument("--checkpoint", required=True, help="a LaND model.safetensors from train.py")
-    p.add_argument("--out", default="results/offline_eval", help="directory for offline_eval.json")
-    p.add_argument("--rrd", help="write the replay to this .rrd file (default: --out/offline_eval.rrd)")
-    p.add_argument("--rerun", action="store_true", help="open the rerun viewer live instead of writing a file")
-    p.add_argument("--replay", type=int, default=10, help="rollouts replayed through the planner into rerun "
-                   "(the AUROC covers every scored one); 0: none")
-    p.add_argument("--candidates", type=int, default=64, help="candidate paths drawn per frame")
-    p.add_argument("--seed", type=int, default=0, help="seeds the planner's noise")
-    planner.add_arguments(p)
-    args = p.parse_args(argv)
-    flags.check(p, args, {"replay": flags.at_least(0), "candidates": flags.at_least(1), "seed": flags.at_least(0),
-                          **flags.PLANNER})
-    return args
+@dataclass
+class OfflineEvalConfig:
+    data: list[str] = option([], "datasets in our format (e.g. from tools/convert_hdf5.py)", required=True)
+    checkpoint: str = option("", "a LaND model.safetensors from train.py", required=True)
+    out: str = option("results/offline_eval", "directory for offline_eval.json")
+    rrd: str | None = option(None, "write the replay to this .rrd file (default: --out/offline_eval.rrd)")
+    rerun: bool = option(False, "open the rerun viewer live instead of writing a file")
+    replay: int = option(10, "rollouts replayed through the planner into rerun (the AUROC covers every scored one); "
+                             "0: none", rule=flags.at_least(0))
+    candidates: int = option(64, "candidate paths drawn per frame", rule=flags.at_least(1))
+    seed: int = option(0, "seeds the planner's noise", rule=flags.at_least(0))
+    planner: PlannerConfig = nested(PlannerConfig)
+
+
+def parse_args(argv=None) -> OfflineEvalConfig:
+    return config.parse(OfflineEvalConfig, argv, __doc__)
 
 
 def scored_mask(frames, data: list[str], train_config: dict) -> tuple[np.ndarray, np.ndarray, str]:
@@ -103,7 +103,7 @@ class Replay:
         rr.log("turn/planned", rr.Scalars(planned))
         rr.log("probability/recorded_actions", rr.Scalars(float(recorded_prob.mean())))
         # Top-down in the robot frame, forward up and left on the left (rerun's 2D y points down).
-        view = lambda p: np.stack([-p[..., 1], -p[..., 0]], -1)  # noqa: E731
+        view = lambda p: np.stack([-p[..., 1], -p[..., 0]], -1)
         colour = np.stack([255 * path_probs, 255 * (1 - path_probs), np.zeros_like(path_probs)], 1).astype(np.uint8)
         rr.log("plan/candidates", rr.LineStrips2D(view(paths[1:]), colors=colour[1:], radii=0.01))
         rr.log("plan/planned", rr.LineStrips2D(view(paths[:1]), colors=[[60, 140, 255]], radii=0.03))
@@ -118,7 +118,7 @@ class Replay:
 def replay(frames, stretches: list[int], model, args, rrd) -> dict:
     """The planner on every recorded image of the given stretches, as the authors' eval stepped through them."""
     view = Replay(rrd, args.rerun)
-    plan = Planner(model, planner.config_of(args))
+    plan = Planner(model, replace(args.planner, seed=args.seed))
     h = model.config.horizon
     planned, recorded = [], []
     for k, s in enumerate(stretches):

@@ -22,12 +22,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from land.metrics import auroc  # noqa: E402
-from land.model import load  # noqa: E402
-from land.planner import Planner, PlannerConfig  # noqa: E402
-from land.policies import Noisy  # noqa: E402
-from sim2d import ScriptedPolicy, SidewalkEnv  # noqa: E402
+from land.metrics import auroc
+from land.model import load
+from land.planner import Planner, PlannerConfig
+from land.policies import Noisy
+from sim2d import ScriptedPolicy, SidewalkEnv
 
 
 def probe(states: int, candidates: int, horizon: int, seed: int) -> dict:

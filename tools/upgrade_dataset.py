@@ -19,9 +19,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from land import flags  # noqa: E402
-from land.dataset import (  # noqa: E402
+from land import flags
+from land.dataset import (
     SCHEMA_VERSION,
     DatasetError,
     Frame,
@@ -31,7 +30,7 @@ from land.dataset import (  # noqa: E402
     schema_version,
     unfinished_segments,
 )
-from land.recorder import Recorder  # noqa: E402
+from land.recorder import Recorder
 
 # Schema 1, as it was written (for reading it, and for tests that make one).
 V1_FEATURES = {

@@ -1,0 +1,181 @@
+"""Configs as dataclasses, their command lines derived from them.
+
+Every setting is a dataclass field declared once, with its default and its help string in the field's
+metadata (option() writes it; sim2d, which may not import land, writes the same dict by hand):
+
+    num_samples: int = option(8192, "N, sampled action sequences", rule=flags.at_least(1))
+
+parse(Config, argv) builds the argparse parser from the dataclass (a field that is itself a dataclass
+becomes an argument group of its fields, with a prefix if it names one), checks every rule and returns
+the config; argv(config) is the command line that gives it back, which the orchestrators print for each
+stage they run. Our own ~100 lines rather than tyro (a new dependency) or draccus (lerobot's: its
+`--planner.num_samples=8192` and `--sim=true` would change the commands users already type).
+
+Metadata keys: help; rule (a land/flags.py (test, what) pair, for a value not None); choices; flag (the
+option's name, e.g. "--no-fused-kernels" for a bool that defaults to True); metavar; required;
+exclusive (a group name: at most one of its options, exactly one if one of them is required);
+cli=False (not an option: set by the script); prefix and title (for a nested dataclass field).
+"""
+
+import argparse
+import dataclasses
+import typing
+from dataclasses import MISSING, fields, is_dataclass
+
+from . import flags
+
+
+def option(default=MISSING, help: str = "", **metadata):
+    """A dataclass field with its help (and any metadata key above); a list default is copied per instance."""
+    metadata["help"] = help
+    if isinstance(default, list) or is_dataclass(default):
+        value = default
+        return dataclasses.field(default_factory=lambda: type(value)(value) if isinstance(value, list)
+                                 else dataclasses.replace(value), metadata=metadata)
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def nested(cls, title: str = "", prefix: str = ""):
+    """A field holding another config, its options in a group titled `title`, named prefix + field."""
+    return dataclasses.field(default_factory=cls, metadata={"title": title, "prefix": prefix})
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """The module docstring as written; each option's default after its help."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        default = action.default
+        unset = default is None or isinstance(default, bool) or default in ([], "", argparse.SUPPRESS)
+        if "%(default)" not in text and not unset and action.option_strings:
+            text += f" (default: {' '.join(map(str, default)) if isinstance(default, list) else default})"
+        return text
+
+
+def _default(f: dataclasses.Field):
+    return f.default_factory() if f.default_factory is not MISSING else f.default
+
+
+def _base(t):
+    """int for int, int | None, list[int] ..., and whether it is a list."""
+    args = [a for a in typing.get_args(t) if a is not type(None)]
+    if typing.get_origin(t) is list:
+        return (args[0] if args else str), True
+    if args and typing.get_origin(t) is not list and len(args) == 1:  # X | None
+        return _base(args[0])
+    return t, False
+
+
+def _options(cls, prefix: str = ""):
+    """(field, dest, flag, type, is_list) of every option of cls, nested configs' included, in order;
+    with ('group', title, cls, prefix) markers where a nested config's group starts."""
+    hints = typing.get_type_hints(cls)
+    for f in fields(cls):
+        m = f.metadata
+        if is_dataclass(hints[f.name]):
+            yield ("group", m.get("title") or hints[f.name].__doc__, hints[f.name], prefix + m.get("prefix", ""))
+            yield from _options(hints[f.name], prefix + m.get("prefix", ""))
+            yield ("end",)
+        elif m.get("cli", True) and "help" in m:
+            base, is_list = _base(hints[f.name])
+            dest = prefix + f.name
+            yield f, dest, m.get("flag") or "--" + dest.replace("_", "-"), base, is_list
+
+
+def parser(cls, description: str = "") -> argparse.ArgumentParser:
+    p = flags.Parser(description=description, formatter_class=HelpFormatter)
+    groups, exclusive = [p], {}
+    required = {f.metadata["exclusive"] for f in _all_fields(cls) if f.metadata.get("exclusive")
+                and f.metadata.get("required")}
+    for item in _options(cls):
+        if item[0] == "group":
+            groups.append(p.add_argument_group(item[1]) if item[1] else groups[-1])
+            continue
+        if item[0] == "end":
+            groups.pop()
+            continue
+        f, dest, flag, base, is_list = item
+        m, default = f.metadata, _default(f)
+        where = groups[-1]
+        if m.get("exclusive"):
+            name = m["exclusive"]
+            if name not in exclusive:
+                exclusive[name] = where.add_mutually_exclusive_group(required=name in required)
+            where = exclusive[name]
+        kwargs = dict(dest=dest, help=m["help"], default=default)
+        if base is bool:
+            kwargs["action"] = "store_false" if default else "store_true"
+        else:
+            kwargs.update(type=base, metavar=m.get("metavar"), choices=m.get("choices"))
+            if is_list:
+                kwargs["nargs"] = "+"
+            if m.get("required") and not m.get("exclusive"):
+                kwargs["required"] = True
+        where.add_argument(flag, **kwargs)
+    return p
+
+
+def _all_fields(cls):
+    return [item[0] for item in _options(cls) if item[0] not in ("group", "end")]
+
+
+def _build(cls, values: dict, prefix: str = ""):
+    hints, kwargs = typing.get_type_hints(cls), {}
+    for f in fields(cls):
+        if is_dataclass(hints[f.name]):
+            kwargs[f.name] = _build(hints[f.name], values, prefix + f.metadata.get("prefix", ""))
+        elif "help" in f.metadata and f.metadata.get("cli", True) and prefix + f.name in values:
+            kwargs[f.name] = values[prefix + f.name]
+    return cls(**kwargs)
+
+
+def check(config, prefix: str = "") -> None:
+    """ValueError naming the option of the first value that breaks its rule or its choices; then the
+    config's own validate() (checks across fields), nested configs' first."""
+    hints = typing.get_type_hints(type(config))
+    for f in fields(config):
+        value, m = getattr(config, f.name), f.metadata
+        if is_dataclass(hints[f.name]):
+            check(value, prefix + m.get("prefix", ""))
+            continue
+        flag = m.get("flag") or "--" + (prefix + f.name).replace("_", "-")
+        for v in value if isinstance(value, list) else [value]:
+            if m.get("rule") and v is not None and not m["rule"][0](v):
+                raise ValueError(f"{flag} must be {m['rule'][1]}, not {v}")
+            if m.get("choices") and v is not None and v not in m["choices"]:
+                raise ValueError(f"{flag} must be one of {', '.join(map(str, m['choices']))}, not {v}")
+    if hasattr(config, "validate"):
+        config.validate()
+
+
+def parse(cls, argv=None, description: str = ""):
+    """The config that a command line gives; argparse's one-line error (exit 2) for a bad one."""
+    p = parser(cls, description)
+    values = vars(p.parse_args(argv))
+    config = _build(cls, values)
+    try:
+        check(config)
+    except ValueError as e:
+        p.error(str(e))
+    return config
+
+
+def argv(config, prefix: str = "") -> list[str]:
+    """The options that give `config` (those that differ from the defaults), for printing and re-running."""
+    out, hints = [], typing.get_type_hints(type(config))
+    for f in fields(config):
+        value = getattr(config, f.name)
+        if is_dataclass(hints[f.name]):
+            out += argv(value, prefix + f.metadata.get("prefix", ""))
+            continue
+        m = f.metadata
+        if not m.get("cli", True) or "help" not in m or value == _default(f):
+            continue
+        flag = m.get("flag") or "--" + (prefix + f.name).replace("_", "-")
+        if isinstance(value, bool):
+            out.append(flag)
+        elif isinstance(value, list):
+            out += [flag, *map(str, value)]
+        else:
+            out += [flag, str(value)]
+    return out
