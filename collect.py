@@ -4,10 +4,10 @@
     python collect.py --sim --policy land --checkpoint runs/land/model.safetensors --km 1 --out data/sim_land
     python collect.py --robot /dev/ttyUSB0 --policy land --checkpoint CKPT --out data/jackal_day1
 
-Writes a LeRobot v3.0 dataset (land/dataset.py: one episode per engaged stretch, a frame every
+Writes a LeRobot v3.0 dataset (land/data/schema.py: one episode per engaged stretch, a frame every
 0.5 m). Nothing recorded is lost: Ctrl-C, a signal, a lost robot or a failed write keeps every
 committed episode and says so in one line, and a kill -9 loses at most the last 2 x `--commit-every`
-seconds (land/recorder.py). One program records into a dataset at a time; --resume goes on at the
+seconds (land/data/recorder.py). One program records into a dataset at a time; --resume goes on at the
 scene after the last one recorded, with fresh randomness.
 """
 
@@ -19,12 +19,12 @@ import numpy as np
 
 from land import config, drive, flags
 from land.config import nested, option
-from land.dataset import DatasetError, push_to_hub, scene_seeds
-from land.jackal import JackalConfig
+from land.data import DatasetError, push_to_hub, scene_seeds
+from land.data.recorder import Recorder
+from land.jackal.driver import JackalConfig
 from land.model import CheckpointError
 from land.planner import PlannerConfig
 from land.policies import make_policy
-from land.recorder import Recorder
 from land.sim import SimConfig
 from land.viewer import ViewerConfig, open_viewer
 from sim2d import TEST_SEED_BASE, monitor

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from land import config, flags
 from land.config import nested, option
-from land.dataset import DatasetError
+from land.data import DatasetError
 from land.drive import run as drive
 from land.model import CheckpointError
 from land.planner import PlannerConfig

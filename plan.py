@@ -18,11 +18,11 @@ import numpy as np
 
 from land import config, drive, flags
 from land.config import nested, option
-from land.dataset import DatasetError
-from land.jackal import JackalConfig
+from land.data import DatasetError
+from land.data.recorder import Recorder
+from land.jackal.driver import JackalConfig
 from land.model import CheckpointError, load
 from land.planner import Planner, PlannerConfig
-from land.recorder import Recorder
 from land.sim import SimConfig
 from land.spec import SPEED_MPS, STEP_M
 from land.viewer import ViewerConfig, open_viewer

@@ -13,7 +13,7 @@ AUROC. Writes runs/NAME/model.safetensors (weights + configs, land/model.py), lo
 Scaling out: run as it is, or data-parallel over processes (GPUs, nodes) under `accelerate launch
 --multi_gpu --num_processes N train.py ...` or torchrun: each process draws its own --batch-size
 windows, gradients are averaged, rank 0 alone writes; land and bc. On a GPU the forward pass runs in
-bf16 (--precision). --stream reads images from disk per batch (land/streaming.py) for datasets bigger
+bf16 (--precision). --stream reads images from disk per batch (land/data/streaming.py) for datasets bigger
 than memory; --pretrained starts MobileNetV2 from torchvision's ImageNet weights.
 """
 
@@ -34,9 +34,9 @@ from tqdm import tqdm
 from land import baselines, config, flags
 from land import model as M
 from land.config import option
-from land.dataset import DatasetError, load
+from land.data import DatasetError, load
+from land.data.streaming import load_lazy
 from land.metrics import auroc
-from land.streaming import load_lazy
 from land.windows import Windows, eq1_loss, split_by_stretch
 
 

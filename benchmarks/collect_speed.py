@@ -49,7 +49,7 @@ def main() -> int:
             print(run.stderr[-3000:], f"collect.py exited with {run.returncode}", sep="\n")
             return run.returncode
         os.environ["HF_HUB_OFFLINE"] = "1"
-        from land.dataset import load
+        from land.data import load
 
         frames = len(load([out], images=False))
     finally:

@@ -29,7 +29,7 @@ import torch
 from _machine import describe
 
 import train
-from land.dataset import Frames
+from land.data import Frames
 from land.planner import Planner, PlannerConfig
 from land.spec import TURN_LIMIT
 

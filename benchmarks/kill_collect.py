@@ -1,12 +1,12 @@
 """The loss bound of a killed collection: kill -9 a sim collection at random moments and count what
-it lost against what land/recorder.py promises.
+it lost against what land/data/recorder.py promises.
 
 The promise (README, collect.py --help): a kill -9 loses at most the frames produced in the last
 2 x --commit-every seconds. Each trial runs the real `collect.py --sim --policy random` (short
 episodes: the most commits) in a child process whose Recorder.add also writes the time of every
 frame into a shared memory-mapped file, which outlives the kill. After a random wait the parent
-sends SIGKILL, loads the dataset as it was left (land.dataset.load: its episodes and the stretch in
-progress at the last commit, land/recorder.py), and prints per kill
+sends SIGKILL, loads the dataset as it was left (land.data.load: its episodes and the stretch in
+progress at the last commit, land/data/recorder.py), and prints per kill
 
     lost = frames produced - frames in the dataset      bound = frames produced in [kill - 2T, kill]
 
@@ -42,7 +42,7 @@ CAPACITY = 1 << 20  # frame times the shared file holds (slot 0 counts them)
 def child(times_path: str, argv: list[str]) -> int:
     """collect.main with every produced frame's time written to the shared file."""
     import collect
-    from land.recorder import Recorder
+    from land.data.recorder import Recorder
 
     times = np.memmap(times_path, dtype=np.float64, mode="r+", shape=(CAPACITY + 1,))
     add = Recorder.add
@@ -58,7 +58,7 @@ def child(times_path: str, argv: list[str]) -> int:
 
 
 def trial(tmp: Path, k: int, policy: str, commit_every: float, kill_after: float) -> dict:
-    from land.dataset import DatasetError, load
+    from land.data import DatasetError, load
 
     out, times_path = tmp / f"kill{k}", tmp / f"times{k}.f64"
     np.memmap(times_path, dtype=np.float64, mode="w+", shape=(CAPACITY + 1,)).flush()

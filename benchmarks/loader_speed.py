@@ -1,11 +1,11 @@
-"""The on-demand loader (land/streaming.py, train.py --stream) against the model step, and its memory.
+"""The on-demand loader (land/data/streaming.py, train.py --stream) against the model step, and its memory.
 
 Targets checked (printed, never asserted):
   (a) the loader alone (eq. 1's balanced windows, padding, the batch's images read from disk,
       tensors) delivers at least 5x the samples/s of training (train.fit_land with the CPU encoder,
       images in memory), measured in the same run, in turns: the PNGs decoded on demand (--stream)
       and the raw copy (--stream-cache DIR);
-  (b) the memory it needs per km of data, against land.dataset.load's: the growth of the process's
+  (b) the memory it needs per km of data, against land.data.load's: the growth of the process's
       anonymous resident memory (RssAnon: what cannot be paged out; the pages of memory-mapped files
       are the page cache's, dropped under pressure) while loading the data once and three times over
       (the same datasets listed thrice), in a fresh process each: the difference over the 2x more km
@@ -33,9 +33,9 @@ from _machine import describe
 
 import collect
 import train
-from land.dataset import load
+from land.data import load
+from land.data.streaming import load_lazy
 from land.spec import STEP_M
-from land.streaming import load_lazy
 from land.windows import Windows, split_by_stretch
 
 
@@ -73,7 +73,7 @@ def resident_growth(lazy: bool, data: list[str], queue) -> None:
     """In a fresh process: RssAnon growth (bytes) from loading the datasets, images included."""
     import lerobot.datasets.lerobot_dataset  # noqa: F401
 
-    import land.dataset  # noqa: F401  (imports first: they are not the data's)
+    import land.data  # noqa: F401  (imports first: they are not the data's)
 
     before = rss_anon_kb()
     frames = load_lazy(data) if lazy else load(data)
@@ -142,7 +142,7 @@ def main() -> None:
         print(f"(b) {name:12s} resident growth {once / 2**20:7.1f} MB for {km:.2f} km, {thrice / 2**20:7.1f} MB "
               f"for {3 * km:.2f} km: {per_km[name] / 2**20:7.2f} MB per km, "
               f"{(once - per_km[name] * km) / 2**20:6.1f} MB fixed")
-    print(f"    per km, land.dataset.load needs {per_km['load()'] / max(per_km['load_lazy()'], 1):.0f}x the memory "
+    print(f"    per km, land.data.load needs {per_km['load()'] / max(per_km['load_lazy()'], 1):.0f}x the memory "
           "of load_lazy (which adds no resident memory for the raw copy: it is memory-mapped)")
 
 

@@ -11,7 +11,7 @@ The rollout's FLOPs are counted the conventional way for an LSTM over N sequence
 action embedding and the output head, divided by the measured time of that part of the step; the
 bias additions and the gates' nonlinearities are not counted.
 
-It prints which rollout the planner chose on this machine (land/planner.py: choose) and the medians
+It prints which rollout the planner chose on this machine (land/rollout.py: choose) and the medians
 that chose it, when they were measured; LAND_KERNEL_MARCH=haswell times an AVX2-only build of the kernels.
 
     python benchmarks/plan_speed.py [--encoder small_cnn|mobilenet_v2] [--num-samples 8192]
@@ -26,8 +26,9 @@ import torch
 from _machine import describe
 
 from land.model import DisengagementModel, ModelConfig
-from land.planner import NAMES, FastRollout, Planner, PlannerConfig
+from land.planner import Planner, PlannerConfig
 from land.robot import Observation
+from land.rollout import NAMES, FastRollout
 
 
 def median_ms(fn, repeats: int, warmup: int = 5) -> float:

@@ -29,8 +29,8 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from _machine import describe  # noqa: E402
 
-from land.camera import Preprocess  # noqa: E402
-from land.jackal import Jackal  # noqa: E402
+from land.jackal.camera import Preprocess  # noqa: E402
+from land.jackal.driver import Jackal  # noqa: E402
 from land.model import CheckpointError  # noqa: E402
 from land.planner import PlannerConfig  # noqa: E402
 from land.policies import Straight, make_policy  # noqa: E402

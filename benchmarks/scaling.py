@@ -2,7 +2,7 @@
 
   (a) the median LaND planning step (land/planner.py, image encoding included, small_cnn) against
       N = 1024, 2048, ..., 65536 at H = 4, and (b) against H = 4, 8, 12, 16 at N = 8192: the rollout
-      the planner chose on this machine (land/planner.py: choose) and the PyTorch-ops one, timed in
+      the planner chose on this machine (land/rollout.py: choose) and the PyTorch-ops one, timed in
       turn step by step (a load spike on a shared machine then hits both alike);
   (c) training throughput, samples/s of train.py's own LaND step (fit_land: balanced windows, forward,
       eq. 1 + L2, backward, Adam) with the default small encoder, against batch size 8, ..., 128, on
@@ -32,10 +32,11 @@ from _machine import describe  # noqa: E402
 
 import collect  # noqa: E402
 from benchmarks.train_speed import training_rates  # noqa: E402
-from land.dataset import load  # noqa: E402
+from land.data.schema import load  # noqa: E402
 from land.model import DisengagementModel, ModelConfig  # noqa: E402
-from land.planner import NAMES, Planner, PlannerConfig  # noqa: E402
+from land.planner import Planner, PlannerConfig  # noqa: E402
 from land.robot import Observation  # noqa: E402
+from land.rollout import NAMES  # noqa: E402
 
 SAMPLES = [1024 * 2**i for i in range(7)]  # 1024 ... 65536
 HORIZONS = [4, 8, 12, 16]

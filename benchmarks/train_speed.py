@@ -27,7 +27,7 @@ from _machine import describe
 
 import collect
 import train
-from land.dataset import load
+from land.data import load
 from land.windows import Windows, split_by_stretch
 
 

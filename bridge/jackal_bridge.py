@@ -7,7 +7,7 @@ It drives the laptop's Commands as geometry_msgs/Twist on /cmd_vel, the lowest-p
 the Jackal's twist_mux, so the person's remote control always wins. It reads the autonomy switch
 from the remote control (/joy: a button flips it; the deadman button, i.e. taking the sticks,
 disengages), odometry from /odometry/filtered and the motor stop from /status, and streams State at
-50 Hz. The handshake, the command watchdog and the session are land/robot_side.py, the code the
+50 Hz. The handshake, the command watchdog and the session are land/jackal/robot_side.py, the code the
 emulator runs in the tests. See bridge/README.md.
 """
 
@@ -25,8 +25,8 @@ from sensor_msgs.msg import Joy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from land import protocol as P  # noqa: E402
-from land.robot_side import RobotSide  # noqa: E402
+from land.jackal import protocol as P  # noqa: E402
+from land.jackal.robot_side import RobotSide  # noqa: E402
 from land.spec import MAX_SPEED_MPS  # noqa: E402
 
 ODOMETRY_STALE_S = 0.5

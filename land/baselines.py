@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .dataset import Frames
+from .data import Frames
 from .model import ModelConfig, make_encoder, to_input
 from .spec import STEP_M, TURN_LIMIT
 

@@ -11,8 +11,8 @@ import time
 from dataclasses import dataclass, field
 
 from . import metrics
-from .dataset import DatasetError, Frame
-from .recorder import Recorder
+from .data import DatasetError, Frame
+from .data.recorder import Recorder
 from .robot import Robot
 from .spec import REASON_NONE, SPEED_MPS, STEP_M
 
@@ -55,12 +55,12 @@ def summary(log: DriveLog) -> str:
 def make_robot(sim: bool, port: str | None = None, seed: int = 0, scene_length: float | None = None,
                **jackal_kwargs) -> Robot:
     """The simulator (`--sim`, land/sim.py) or the Jackal behind the serial shim (`--robot PORT`,
-    land/jackal.py); the Jackal's options (camera, speed, calibration) are ignored in the sim."""
+    land/jackal/driver.py); the Jackal's options (camera, speed, calibration) are ignored in the sim."""
     if sim:
         from .sim import SimRobot
 
         return SimRobot(seed=seed, scene_length=scene_length)
-    from .jackal import Jackal  # the serial shim (docs/protocol.md)
+    from .jackal.driver import Jackal  # the serial shim (docs/protocol.md)
 
     return Jackal(port, **jackal_kwargs)
 
@@ -170,7 +170,7 @@ def run(robot: Robot, policy, metres: float, recorder: Recorder | None, desc: st
 
 
 def _save(recorder: Recorder, status: int) -> int:
-    """The final save (a signal during it exits with one line: land/recorder.py)."""
+    """The final save (a signal during it exits with one line: land/data/recorder.py)."""
     failed_before = recorder.failed is not None
     started = time.monotonic()
     try:

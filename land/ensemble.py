@@ -15,9 +15,10 @@ Calibration: reliability() and ece() of predicted probabilities against what hap
 import numpy as np
 import torch
 
-from .dataset import Frames
+from .data import Frames
 from .model import DisengagementModel, load
-from .planner import FastRollout, Planner, PlannerConfig
+from .planner import Planner, PlannerConfig
+from .rollout import FastRollout
 from .spec import STEP_M
 from .windows import Windows
 

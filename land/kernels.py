@@ -8,7 +8,7 @@ with OpenMP works (Windows, Apple clang), `load()` returns None with one warning
 the same arithmetic in PyTorch ops.
 
 Being built does not make the kernels faster on every CPU: the planner times them against its
-PyTorch ops once per machine and size (land/planner.py: choose) and keeps the verdict beside the
+PyTorch ops once per machine and size (land/rollout.py: choose) and keeps the verdict beside the
 build, through `read_choice` / `write_choice`.
 """
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .dataset import TASK
+from .data import TASK
 from .model import CheckpointError
 from .spec import IMAGE_HEIGHT, IMAGE_WIDTH, TURN_LIMIT
 

@@ -3,7 +3,7 @@ and the studies: a run's summary, its markdown row, its legend entry and the sur
 
 from pathlib import Path
 
-from .dataset import load, stretches
+from .data import load, stretches
 from .metrics import distance_stats, survival_curve
 
 

@@ -1,6 +1,6 @@
 """The small robot interface that the simulator and the Jackal both offer (lerobot's Robot verbs:
 connect, get_observation, send_action, disconnect), so collect.py, plan.py and evaluate.py run
-unchanged on either (`--sim` or `--robot PORT`): SimRobot in land/sim.py, Jackal in land/jackal.py,
+unchanged on either (`--sim` or `--robot PORT`): SimRobot in land/sim.py, Jackal in land/jackal/driver.py,
 picked by land/drive.make_robot. This module imports neither."""
 
 from dataclasses import dataclass

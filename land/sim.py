@@ -1,7 +1,7 @@
 """The simulator behind land's interfaces: the one module of land that imports sim2d.
 
 SimRobot is the robot interface (land/robot.py) over sim2d's SidewalkEnv, SimCamera the camera
-interface (land/camera.py) rendering the sim at the Jackal's odometry pose, scripted_policy the
+interface (land/jackal/camera.py) rendering the sim at the Jackal's odometry pose, scripted_policy the
 map-reading reference policy. Everything else in land imports this module lazily, where the sim is
 asked for, so sim2d (which imports land.spec alone) is never loaded for the real robot.
 """

@@ -29,7 +29,10 @@ def step(stage, output: Path, fresh: bool) -> None:
     if done.exists() and output.exists() and not fresh:
         print(f"  (skipped: {output} exists)")
         return
-    config.check(stage)
+    try:
+        config.check(stage)
+    except ValueError as e:  # refused before anything of the stage's output is touched
+        raise SystemExit(f"{command[0]}: error: {e}") from None
     if output.exists():
         shutil.rmtree(output) if output.is_dir() else output.unlink()
     done.unlink(missing_ok=True)

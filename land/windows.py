@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from .dataset import Frames
+from .data import Frames
 
 
 def eq1_loss(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:

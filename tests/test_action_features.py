@@ -7,7 +7,8 @@ import torch
 
 import train
 from land import model as M
-from land.planner import FastRollout, Planner, PlannerConfig, paths_of
+from land.planner import Planner, PlannerConfig, paths_of
+from land.rollout import FastRollout
 
 
 def test_path_features_follow_the_papers_path_model():

@@ -7,7 +7,7 @@ import torch
 import evaluate
 import train
 from land import baselines
-from land.dataset import Frames
+from land.data import Frames
 
 
 def _frames(lengths, ends_disengaged):

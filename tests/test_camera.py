@@ -1,4 +1,4 @@
-"""The robot's camera (land/camera.py): the original preprocessing, and every source --camera takes."""
+"""The robot's camera (land/jackal/camera.py): the original preprocessing, and every source --camera takes."""
 
 import time
 
@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from land.camera import CameraError, Fisheye, Preprocess, open_camera
+from land.jackal.camera import CameraError, Fisheye, Preprocess, open_camera
 from sim2d import SidewalkEnv
 
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import collect
-from land.dataset import FEATURES, DatasetError, Frame, load, stretches
-from land.recorder import Recorder
+from land.data import FEATURES, DatasetError, Frame, load, stretches
+from land.data.recorder import Recorder
 from land.spec import REASON_NONE
 
 from .conftest import ROOT, interruptible

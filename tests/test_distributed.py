@@ -88,7 +88,7 @@ def test_reproduce_jobs_runs_independent_stages_in_workers(tmp_path):
     """Two evaluations in two spawned workers give what they give in turn in this process; a failed
     stage in a worker stops the run."""
     def chains(where):
-        return [[("evaluate", reproduce.evaluate_argv(["straight"], 0.03, seed, where / f"s{seed}", reproduce.TINY),
+        return [[(reproduce.evaluate_config(["straight"], 0.03, seed, where / f"s{seed}", reproduce.TINY),
                   where / f"s{seed}" / "results.json")] for seed in (100_000, 100_001)]
 
     stages.run_chains(chains(tmp_path / "serial"), fresh=False, jobs=1)
@@ -97,8 +97,9 @@ def test_reproduce_jobs_runs_independent_stages_in_workers(tmp_path):
         a, b = (json.loads((tmp_path / k / seed / "results.json").read_text()) for k in ("serial", "parallel"))
         assert a == b and a[0]["distance_m"] > 0
     bad = chains(tmp_path / "bad")
-    bad[1][0][1][bad[1][0][1].index("--km") + 1] = "nan"
-    with pytest.raises(SystemExit) as e:  # evaluate.py's own flag check, from the worker
+    bad[1][0][0].km = float("nan")
+    with pytest.raises(SystemExit, match="evaluate.py: error: --km must be positive and finite, not nan") as e:
+        # the config's own check, in the worker
         stages.run_chains(bad, fresh=False, jobs=2)
     assert e.value.code not in (0, None)
     with pytest.raises(SystemExit):

@@ -136,7 +136,7 @@ def test_a_short_closed_loop_run_works(small_checkpoint, tmp_path, capsys):
                       "--out", str(tmp_path / "planned"), "--rrd", str(tmp_path / "plan.rrd")]) == 0
     assert "control rate" in capsys.readouterr().out
     assert (tmp_path / "plan.rrd").stat().st_size > 1000
-    from land.dataset import load
+    from land.data import load
 
     assert len(load([tmp_path / "planned"], images=False)) == 60
 

@@ -10,19 +10,10 @@ import numpy as np
 import pytest
 
 import collect
-from land import image_stats
-from land import recorder as recorder_module
-from land.dataset import (
-    FEATURE_DOCS,
-    FEATURES,
-    SCHEMA_KEY,
-    SCHEMA_VERSION,
-    DatasetError,
-    Frame,
-    load,
-    stretches,
-)
-from land.recorder import Recorder
+from land.data import FEATURES, DatasetError, Frame, image_stats, load, stretches
+from land.data import recorder as recorder_module
+from land.data.recorder import Recorder
+from land.data.schema import FEATURE_DOCS, SCHEMA_KEY, SCHEMA_VERSION
 from land.spec import FPS, REASON_NAMES, REASON_STREET
 from land.windows import Windows
 from tools import upgrade_dataset

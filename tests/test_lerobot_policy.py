@@ -8,7 +8,7 @@ import torch
 
 import collect
 import evaluate
-from land.dataset import load
+from land.data import load
 from land.lerobot_policy import LeRobotPolicy
 from land.model import CheckpointError
 from land.sim import SimRobot
@@ -44,7 +44,7 @@ def tiny_act(tmp_path_factory):
     losses = []
     for _, batch in zip(range(3), loader):
         # lerobot 0.4.4's ACT takes a device from batch["observation.state"] even when it reads no state,
-        # and our datasets have none (land/dataset.py): a placeholder, never read
+        # and our datasets have none (land/data/schema.py): a placeholder, never read
         batch.setdefault("observation.state", torch.zeros(len(batch["action"]), 0))
         loss, _ = policy.forward(preprocessor(batch))
         optimizer.zero_grad()

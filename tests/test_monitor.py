@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import collect
-from land.dataset import load
+from land.data import load
 from land.policies import Random
 from land.spec import REASON_COLLISION, REASON_HUMAN, REASON_LAWN, REASON_NONE
 from sim2d import SidewalkEnv

@@ -10,10 +10,11 @@ import pytest
 import torch
 
 from land import kernels
-from land import planner as planner_module
+from land import rollout as rollout_module
 from land.model import DisengagementModel, ModelConfig
-from land.planner import NAMES, FastRollout, Planner, PlannerConfig, paths_of
+from land.planner import Planner, PlannerConfig, paths_of
 from land.robot import Observation
+from land.rollout import NAMES, FastRollout
 
 
 @pytest.fixture(scope="module")
@@ -155,7 +156,7 @@ def test_without_a_compiler_the_planner_falls_back_to_pytorch(model, monkeypatch
 
 
 def _fake_times(fastest=("embed", "step"), spread=0.0):
-    """Timings as `planner._times_ms` gives them, made up: `fastest` at 1 ms, the others at 2 ms."""
+    """Timings as `rollout._times_ms` gives them, made up: `fastest` at 1 ms, the others at 2 ms."""
     def times(rollouts, *args, **kw):
         runs.append(sorted(rollouts))
         ms = {name: 2.0 for name in rollouts} | {NAMES[fastest]: 1.0}
@@ -169,20 +170,20 @@ def fresh_cache(monkeypatch, tmp_path):
     """No kernel choice made yet: an empty cache, and nothing kept in this process."""
     _fused_kernels()
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    monkeypatch.setattr(planner_module, "_UNKEPT", {})
+    monkeypatch.setattr(rollout_module, "_UNKEPT", {})
 
 
 @pytest.fixture
 def quiet(fresh_cache, monkeypatch):
     """... and no other work on the machine while `choose` times."""
-    monkeypatch.setattr(planner_module, "_other_work", lambda: lambda: 0.0)
+    monkeypatch.setattr(rollout_module, "_other_work", lambda: lambda: 0.0)
 
 
 @pytest.fixture
 def timings(quiet, monkeypatch):
     """Made-up steady timings: a list of the timing runs `choose` makes."""
     times, runs = _fake_times()
-    monkeypatch.setattr(planner_module, "_times_ms", times)
+    monkeypatch.setattr(rollout_module, "_times_ms", times)
     return runs
 
 
@@ -210,7 +211,7 @@ def test_the_choice_is_measured_once_then_read_from_the_cache(model, timings, ca
 def test_unsteady_timings_are_kept_only_for_a_clear_win_of_the_kernels(model, quiet, monkeypatch, tmp_path,
                                                                         capsys, fastest):
     times, runs = _fake_times(fastest, spread=1.0)  # quartiles 40% apart (a busy machine), medians 2x apart
-    monkeypatch.setattr(planner_module, "_times_ms", times)
+    monkeypatch.setattr(rollout_module, "_times_ms", times)
     assert Planner(model, PlannerConfig(num_samples=256)).rollout.fused == fastest
     kept = list(tmp_path.glob("land/rollout_choice-*"))
     if fastest:  # the kernels' slowest quarter faster than the PyTorch ops' fastest: no doubt, kept
@@ -218,24 +219,24 @@ def test_unsteady_timings_are_kept_only_for_a_clear_win_of_the_kernels(model, qu
         return
     assert not kept and "for this run only" in capsys.readouterr().err
     assert not Planner(model, PlannerConfig(num_samples=256)).choice["measured"] and len(runs) == 1
-    monkeypatch.setattr(planner_module, "_UNKEPT", {})  # the next run (a new process) ...
+    monkeypatch.setattr(rollout_module, "_UNKEPT", {})  # the next run (a new process) ...
     assert Planner(model, PlannerConfig(num_samples=256)).choice["measured"] and len(runs) == 2  # measures again
 
 
 def test_a_choice_timed_while_other_work_took_the_cores_is_not_kept(model, timings, monkeypatch, tmp_path,
                                                                     capsys):
     cores = os.cpu_count()
-    monkeypatch.setattr(planner_module, "_other_work", lambda: lambda: cores - torch.get_num_threads() + 0.5)
+    monkeypatch.setattr(rollout_module, "_other_work", lambda: lambda: cores - torch.get_num_threads() + 0.5)
     assert Planner(model, PlannerConfig(num_samples=256)).choice["measured"]
     assert "other work took" in capsys.readouterr().err and not list(tmp_path.glob("land/rollout_choice-*"))
-    monkeypatch.setattr(planner_module, "_UNKEPT", {})  # the next run, on a quiet machine: measured, kept
-    monkeypatch.setattr(planner_module, "_other_work", lambda: lambda: 0.0)
+    monkeypatch.setattr(rollout_module, "_UNKEPT", {})  # the next run, on a quiet machine: measured, kept
+    monkeypatch.setattr(rollout_module, "_other_work", lambda: lambda: 0.0)
     assert Planner(model, PlannerConfig(num_samples=256)).choice["measured"] and len(timings) == 2
     assert len(list(tmp_path.glob("land/rollout_choice-*"))) == 1
 
 
 def test_other_work_is_measured_in_cores():
-    other_work = planner_module._other_work()
+    other_work = rollout_module._other_work()
     time.sleep(0.2)  # this process idle: whatever ran was other work, at most every core
     assert 0.0 <= other_work() <= os.cpu_count() + 0.5
 
@@ -259,7 +260,7 @@ def test_a_corrupt_or_stale_choice_is_measured_again(model, timings, tmp_path, d
 
 @pytest.mark.parametrize("fastest", list(NAMES), ids=["+".join(s) or "pytorch" for s in NAMES])
 def test_the_fastest_path_is_chosen_and_plans_as_pytorch_does(model, fresh_cache, monkeypatch, fastest):
-    monkeypatch.setattr(planner_module, "_times_ms", _fake_times(fastest)[0])  # as if so measured
+    monkeypatch.setattr(rollout_module, "_times_ms", _fake_times(fastest)[0])  # as if so measured
     obs = Observation(np.random.default_rng(0).integers(0, 255, (96, 192, 3), dtype=np.uint8), True, False, 0,
                       np.zeros(3), 0.0)
     chosen = Planner(model, PlannerConfig(num_samples=1000))

@@ -1,12 +1,12 @@
-"""The serial shim's wire format and the robot side's safety logic (land/protocol.py, land/robot_side.py).
+"""The serial shim's wire format and the robot side's safety logic (land/jackal/protocol.py, land/jackal/robot_side.py).
 
 Pure logic with an explicit clock; the same code runs in the emulator and the Jackal's ROS bridge.
 """
 
 import numpy as np
 
-from land import protocol as P
-from land.robot_side import RobotSide
+from land.jackal import protocol as P
+from land.jackal.robot_side import RobotSide
 
 STATE = P.State(7, 123456, True, 12.5, 3.0, -1.0, 0.25, P.STATUS_ESTOP, 2)
 EVERY_MESSAGE = [P.Hello(P.VERSION), P.HelloAck(P.VERSION, 50, 300), P.Command(9, 1.0, -0.5), P.Heartbeat(10), STATE]

@@ -17,8 +17,8 @@ import pytest
 
 import evaluate
 import train
-from land.camera import Preprocess
-from land.dataset import load, read_info, stretches
+from land.data import load, read_info, stretches
+from land.jackal.camera import Preprocess
 from land.model import read_metadata
 from land.spec import REASON_HUMAN, REASON_NONE
 from tools import convert_hdf5, offline_eval

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 import collect
-from land.dataset import DatasetError, load
+from land.data import DatasetError, load
+from land.data.recorder import Recorder
 from land.drive import run
-from land.recorder import Recorder
 from land.sim import SimRobot
 
 from .conftest import ROOT, interruptible
@@ -199,8 +199,8 @@ def test_a_broken_policy_stops_the_drive_in_one_line_and_keeps_the_recording(tmp
 KILLED_IN_A_STRETCH = """
 import os, signal, sys
 import numpy as np
-from land.dataset import Frame
-from land.recorder import Recorder
+from land.data import Frame
+from land.data.recorder import Recorder
 rec = Recorder(sys.argv[1], max_buffer=8)
 for k in range(int(sys.argv[2])):  # a finished stretch (disengaged at frame 4), then one that goes on
     rec.add(Frame(np.full((96, 192, 3), k, np.uint8), 0.01 * k, k == 4, 1 if k == 4 else 0, (k, 0, 0), 2))
@@ -211,7 +211,7 @@ os.kill(os.getpid(), signal.SIGKILL)
 
 @pytest.mark.parametrize("frames, finished", [(30, 1), (4, 0)])  # a stretch after a finished one; the first
 def test_a_kill_in_a_long_stretch_keeps_it_and_the_next_writer_makes_it_one_episode(tmp_path, frames, finished):
-    from land.dataset import push_to_hub
+    from land.data import push_to_hub
 
     from .test_collect import _lerobot
 
@@ -240,8 +240,8 @@ def test_many_commits_of_short_stretches_read_back_whole_in_lerobot_and_in_ours(
     (recorder._last_episode); lerobot itself must then see every episode, contiguous, in order."""
     from lerobot.datasets.utils import load_episodes
 
-    from land.dataset import Frame
-    from land.recorder import _last_episode
+    from land.data import Frame
+    from land.data.recorder import _last_episode
 
     from .test_collect import _lerobot
 

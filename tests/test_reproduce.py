@@ -67,7 +67,7 @@ def test_a_bad_stage_config_is_refused_before_its_output_is_touched(tmp_path):
     run = tmp_path / "run"
     run.mkdir()
     (run / "model.safetensors").write_text("an earlier run's")
-    with pytest.raises(ValueError, match="--steps must be >= 1, not 0"):
+    with pytest.raises(SystemExit, match="train.py: error: --steps must be >= 1, not 0"):
         step(train.TrainConfig(data=["x"], steps=0, out=str(run)), run / "model.safetensors", fresh=True)
     assert (run / "model.safetensors").read_text() == "an earlier run's"
 

@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 import serial
 
-from land import protocol as P
-from land.dataset import load
+from land.data import load
+from land.data.recorder import Recorder
 from land.drive import drive
-from land.jackal import Jackal, RobotFault
+from land.jackal import protocol as P
+from land.jackal.driver import Jackal, RobotFault
 from land.policies import Straight
-from land.recorder import Recorder
 from land.spec import REASON_HUMAN, STEP_M
 from tools.jackal_emulator import JackalEmulator
 
@@ -315,7 +315,7 @@ def test_a_replayed_command_keeps_neither_the_motion_nor_the_session_going():
 CHILD = """
 import sys
 from land.drive import drive
-from land.jackal import Jackal
+from land.jackal.driver import Jackal
 
 def policy(obs):
     if sys.argv[3] == "exception" and obs.odometry > 0.5:

@@ -1,4 +1,4 @@
-"""land/streaming.py and train.py --stream: the frames of load(), their images read from disk on demand."""
+"""land/data/streaming.py and train.py --stream: the frames of load(), their images read from disk on demand."""
 
 import os
 import shutil
@@ -8,8 +8,9 @@ import pytest
 from safetensors.torch import load_file
 
 import train
-from land.dataset import DatasetError, Frame, load, write_segment
-from land.streaming import load_lazy
+from land.data import DatasetError, Frame, load
+from land.data.schema import write_segment
+from land.data.streaming import load_lazy
 
 
 def _same_frames(lazy, memory):

@@ -18,7 +18,7 @@ def module_name(path: Path) -> str:
 
 
 def project_modules() -> dict[str, Path]:
-    files = [p for d in ("land", "sim2d", "tools") for p in sorted((ROOT / d).glob("*.py"))]
+    files = [p for d in ("land", "sim2d", "tools") for p in sorted((ROOT / d).rglob("*.py"))]
     return {module_name(p): p for p in files + sorted(ROOT.glob("*.py"))}
 
 
@@ -85,9 +85,11 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
 
 def test_the_graph_sees_lazy_and_relative_imports():
     g = graph()
-    assert {"land.spec", "land.model", "land.kernels"} <= g["land.planner"]  # relative, at the top
-    assert {"land.sim", "land.jackal"} <= g["land.drive"]  # inside make_robot
-    assert "land.sim" in g["land.policies"] and "land.sim" in g["land.camera"]  # inside functions
+    assert {"land.spec", "land.model", "land.rollout"} <= g["land.planner"]  # relative, at the top
+    assert {"land.spec", "land.jackal.protocol"} <= g["land.jackal.robot_side"]  # relative, one level up
+    assert "land.kernels" in g["land.rollout"]
+    assert {"land.sim", "land.jackal.driver"} <= g["land.drive"]  # inside make_robot
+    assert "land.sim" in g["land.policies"] and "land.sim" in g["land.jackal.camera"]  # inside functions
     assert g["sim2d"] >= {"sim2d.env", "sim2d.scene", "sim2d.scripted"}
 
 

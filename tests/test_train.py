@@ -76,7 +76,7 @@ def test_bad_input_gets_a_clear_error(tmp_path, capsys, small_dataset):
 def test_an_empty_dataset_is_refused(tmp_path, capsys):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from land.dataset import FEATURES
+    from land.data import FEATURES
 
     root = tmp_path / "empty"
     LeRobotDataset.create("local/empty", fps=2, features=FEATURES, root=root, use_videos=False).finalize()

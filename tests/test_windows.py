@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from land.dataset import Frames
+from land.data import Frames
 from land.windows import Windows, split_by_stretch
 
 

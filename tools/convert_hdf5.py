@@ -4,7 +4,7 @@
     python tools/convert_hdf5.py experiments/hdf5s/holdout --out data/berkeley_holdout
 
 Each rollout file becomes one episode (more where it holds a disengagement before its end): the
-frames fisheye-rectified and resized as the authors did (land/camera.py), `next.done` from
+frames fisheye-rectified and resized as the authors did (land/jackal/camera.py), `next.done` from
 `collision`, the heading change from `commands/turn` (sign flipped to ours: --turn-sign), the pose
 integrated from the turns at 0.5 m a step (or --speed x commands/dt). A malformed file is refused in
 one line and the rest converted. Layout and checks: docs/real_data.md.
@@ -19,10 +19,10 @@ import numpy as np
 from tqdm import tqdm
 
 from land import flags
-from land import real_data as R
-from land.camera import CameraError, Fisheye, Preprocess
-from land.dataset import DatasetError, Frame, push_to_hub
-from land.recorder import Recorder
+from land.data import DatasetError, Frame, push_to_hub
+from land.data import real_data as R
+from land.data.recorder import Recorder
+from land.jackal.camera import CameraError, Fisheye, Preprocess
 from land.spec import REASON_HUMAN, REASON_NONE, STEP_M
 
 SUFFIXES = (".hdf5", ".h5")  # the authors' reader takes *.hdf5
@@ -39,7 +39,7 @@ def parse_args(argv=None):
     p.add_argument("--turn-sign", type=float, choices=(1.0, -1.0), default=R.AUTHORS_TURN_SIGN,
                    help="multiply commands/turn by this: -1 (default) turns the authors' right-positive "
                         "turns into our left-positive ones; 1 keeps them as stored")
-    p.add_argument("--calibration", help="camera intrinsics JSON (land/camera.py Fisheye); default the authors'")
+    p.add_argument("--calibration", help="camera intrinsics JSON (land/jackal/camera.py Fisheye); default the authors'")
     p.add_argument("--push-to-hub", metavar="REPO_ID", help="upload the dataset to the Hugging Face Hub when done")
     p.add_argument("--private", action="store_true", help="with --push-to-hub: a private dataset repository")
     args = p.parse_args(argv)

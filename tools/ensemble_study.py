@@ -34,11 +34,11 @@ import torch
 import train
 from land import ensemble as E
 from land import stages
-from land.dataset import load
+from land.data import load
+from land.data.recorder import Recorder
 from land.drive import run
 from land.metrics import auroc
 from land.planner import PlannerConfig
-from land.recorder import Recorder
 from land.sim import SimRobot
 from land.windows import Windows
 from sim2d import TEST_SEED_BASE, ScriptedPolicy

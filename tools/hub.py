@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from land import flags
-from land.dataset import CARD, DatasetError, load, push_to_hub
+from land.data import CARD, DatasetError, load, push_to_hub
 from land.model import CheckpointError, load_state
 from land.policies import HUB, fetch, one_line
 

@@ -3,7 +3,7 @@
     python tools/jackal_emulator.py --disengage-every 10        # prints its port, e.g. /dev/pts/5
     python collect.py --robot /dev/pts/5 --camera sim --policy straight --km 0.05 --out data/dry_run
 
-It runs the bridge's own robot-side logic (land/robot_side.py: handshake, command watchdog,
+It runs the bridge's own robot-side logic (land/jackal/robot_side.py: handshake, command watchdog,
 session), integrates the commanded motion as a unicycle, and plays the remote control's autonomy
 switch: from a schedule (disengage every so many engaged metres, re-engage after a pause, as a
 person who repositions the robot would) or from the keyboard (Enter flips it). Tests also use its
@@ -20,8 +20,8 @@ import threading
 import time
 import tty
 
-from land import protocol as P
-from land.robot_side import RobotSide
+from land.jackal import protocol as P
+from land.jackal.robot_side import RobotSide
 
 
 class JackalEmulator:

@@ -29,7 +29,7 @@ import collect
 import evaluate
 import train
 from land import stages
-from land.dataset import load
+from land.data import load
 from land.ensemble import ece, window_predictions
 from land.metrics import auroc
 from land.model import load as load_model

@@ -24,7 +24,7 @@ import torch
 from land import config, flags
 from land import model as M
 from land.config import nested, option
-from land.dataset import DatasetError, load
+from land.data import DatasetError, load
 from land.metrics import auroc
 from land.planner import Planner, PlannerConfig, paths_of
 from land.windows import Windows, split_by_stretch

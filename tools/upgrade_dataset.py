@@ -1,4 +1,4 @@
-"""Convert a dataset of an older LaND schema into today's (land/dataset.py SCHEMA_VERSION, docs/dataset.md).
+"""Convert a dataset of an older LaND schema into today's (land/data/schema.py SCHEMA_VERSION, docs/dataset.md).
 
     python tools/upgrade_dataset.py data/random data/random_v2
     python tools/upgrade_dataset.py --finish data/killed
@@ -7,7 +7,7 @@ Schema 1 (until 2026-12-16) to 2: the parts of a stretch that the recorder had c
 (linked by `continued`) become the one episode they were; `disengaged` becomes next.done, with
 next.reward = -1, intervention and complementary_info.is_intervention on the same frame;
 observation.state (the map pose) moves to `pose`; images, actions, reasons and scene seeds are
-copied as they are (PNG is lossless). IN is only read; OUT is written through land/recorder.py, as a
+copied as they are (PNG is lossless). IN is only read; OUT is written through land/data/recorder.py, as a
 collection is. --finish writes the stretch that a stopped recording left in DIR/unfinished/ as DIR's
 last episode, in place (collect.py --resume does the same before it records more).
 """
@@ -20,17 +20,9 @@ import numpy as np
 from tqdm import tqdm
 
 from land import flags
-from land.dataset import (
-    SCHEMA_VERSION,
-    DatasetError,
-    Frame,
-    check_files,
-    read_info,
-    reading,
-    schema_version,
-    unfinished_segments,
-)
-from land.recorder import Recorder
+from land.data import DatasetError, Frame, read_info
+from land.data.recorder import Recorder
+from land.data.schema import SCHEMA_VERSION, check_files, reading, schema_version, unfinished_segments
 
 # Schema 1, as it was written (for reading it, and for tests that make one).
 V1_FEATURES = {

@@ -1,11 +1,11 @@
-"""--robot.type=land_jackal: the options of land/jackal.py's driver (collect.py's --robot PORT, --camera,
+"""--robot.type=land_jackal: the options of land/jackal/driver.py's driver (collect.py's --robot PORT, --camera,
 --calibration, --speed), as a registered RobotConfig."""
 
 from dataclasses import dataclass
 
 from lerobot.robots.config import RobotConfig
 
-from land.protocol import STALL_TIMEOUT_S
+from land.jackal.protocol import STALL_TIMEOUT_S
 from land.spec import SPEED_MPS
 
 
@@ -16,7 +16,7 @@ class LandJackalConfig(RobotConfig):
     port: str
     # The front camera: a device index or path, a video or image file, or 'sim' (dry runs with the emulator).
     camera: str = "0"
-    # Fisheye intrinsics of the camera (a JSON of land/camera.py's Fisheye fields); default: the authors'.
+    # Fisheye intrinsics of the camera (a JSON of land/jackal/camera.py's Fisheye fields); default: the authors'.
     calibration: str | None = None
     # Forward speed in m/s while autonomy is engaged (the Jackal's top speed is 2).
     speed: float = SPEED_MPS

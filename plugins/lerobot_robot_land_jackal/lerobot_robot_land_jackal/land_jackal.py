@@ -1,4 +1,4 @@
-"""The Jackal behind the serial shim (land/jackal.py, unchanged) as a LeRobot Robot, for lerobot-teleoperate,
+"""The Jackal behind the serial shim (land/jackal/driver.py, unchanged) as a LeRobot Robot, for lerobot-teleoperate,
 lerobot-record and lerobot-replay:
 
     lerobot-record --robot.type=land_jackal --robot.port=/dev/ttyUSB0 --policy.path=DIR ...
@@ -13,7 +13,7 @@ person drives (autonomy disengaged); the robot's watchdog stops it when commands
 disconnect() sends a stop.
 
 Run lerobot's loops at 4 Hz or more (--fps, --dataset.fps; their defaults are 30 and 60): the robot
-holds still after 0.3 s without a command (land/protocol.py WATCHDOG_S), so at our datasets' 2 fps it
+holds still after 0.3 s without a command (land/jackal/protocol.py WATCHDOG_S), so at our datasets' 2 fps it
 would stop between commands. lerobot-record names the camera observation.images.front, and lerobot
 0.4.4 checks a policy's features before its --dataset.rename_map applies, so a policy trained on our
 datasets (observation.image) drives the robot through collect.py --robot PORT --policy lerobot
@@ -23,8 +23,8 @@ instead, which also records the disengagements.
 from lerobot.robots.robot import Robot
 from lerobot.utils.errors import DeviceAlreadyConnectedError, DeviceNotConnectedError
 
-from land.camera import Fisheye
-from land.jackal import Jackal
+from land.jackal.camera import Fisheye
+from land.jackal.driver import Jackal
 from land.spec import IMAGE_HEIGHT, IMAGE_WIDTH, TURN_LIMIT
 
 from .config_land_jackal import LandJackalConfig
@@ -43,7 +43,7 @@ class LandJackal(Robot):
         fisheye = Fisheye.from_json(config.calibration) if config.calibration else None
         self.jackal = Jackal(config.port, camera=config.camera, speed=config.speed, fisheye=fisheye,
                              stall_timeout_s=config.stall_timeout_s)
-        self.cameras = {"front": config.camera}  # lerobot-record counts them; the driver opens it (land/camera.py)
+        self.cameras = {"front": config.camera}  # lerobot-record counts them; the driver opens it (land/jackal/camera.py)
 
     @property
     def observation_features(self) -> dict:

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .camera import Preprocess
-from .spec import STEP_M
+from ..jackal.camera import Preprocess
+from ..spec import STEP_M
 
 KEYS = ("images/front", "collision", "commands/turn", "commands/dt")
 PAPER = {"km": 17.4, "frames": 34_800, "disengagements": 1_926}  # paper IV

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from typing import Optional, Tuple
 
+from ..spec import MAX_SPEED_MPS  # constants only: still standard library, Python 3.8
 from . import protocol as P
-from .spec import MAX_SPEED_MPS  # constants only: still standard library, Python 3.8
 
 
 def newer(seq: int, last: Optional[int]) -> bool:

@@ -18,7 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .spec import IMAGE_HEIGHT, IMAGE_WIDTH
+from ..spec import IMAGE_HEIGHT, IMAGE_WIDTH
 
 RESIZED_HEIGHT = 144  # then IMAGE_HEIGHT rows are kept: 24 cropped at the top and at the bottom
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp"}
@@ -163,7 +163,7 @@ def open_camera(spec: str, fisheye: Fisheye | None = None, seed: int = 0):
     """The camera --camera names (see the module docstring); raises CameraError in one line."""
     preprocess = Preprocess(fisheye)
     if spec == "sim":
-        from .sim import SimCamera  # the one module of land that imports sim2d
+        from ..sim import SimCamera  # the one module of land that imports sim2d
 
         return SimCamera(seed)
     if spec.isdigit():

@@ -1,4 +1,4 @@
-"""The crash-safe recorder: appends episodes to a dataset in our one format (land/dataset.py).
+"""The crash-safe recorder: appends episodes to a dataset in our one format (land/data/schema.py).
 
 lerobot 0.4.4 writes parquet footers and episode metadata only at finalize(), so a killed writer
 leaves a dataset that does not load. The Recorder therefore never writes into the live dataset: it
@@ -10,7 +10,7 @@ directory is a complete, finalized dataset.
 One episode is one stretch, however long it runs, and a commit still holds everything recorded
 before it. A LeRobot episode must be written whole (save_episode), so a stretch still in progress at
 a commit cannot be one yet. Its frames go into the same snapshot beside LeRobot's files, in
-`unfinished/` (land.dataset.UNFINISHED): one raw .npz segment a commit, immutable, appended to; when
+`unfinished/` (land.data.schema.UNFINISHED): one raw .npz segment a commit, immutable, appended to; when
 the stretch ends, the commit that writes it as a LeRobot episode reads them back and deletes them,
 in the same atomic swap. Two alternatives were weighed and dropped. Cutting a long stretch into
 episodes linked by a `continued` flag (schema 1) made every LeRobot tool see several episodes, so a
@@ -19,7 +19,7 @@ unfinished episode inside LeRobot's files at every commit would re-encode its PN
 that grows with the square of a stretch: a 1 km stretch on the robot is 2,000 frames, some 15 s of
 writing, every 20 s), and would mean editing lerobot's files and stats by hand. Here each frame is
 PNG-encoded once, as before; a stretch in progress costs a raw write (55 KB a frame) per commit and
-a read back at its end. The readers (land.dataset.load, and scene_seeds for --resume) read
+a read back at its end. The readers (land.data.load, and scene_seeds for --resume) read
 `unfinished/` as the last, cut-short stretch, so nothing committed is out of their sight; a
 LeRobotDataset sees it once the stretch ends, or after a kill once the next writer opens the dataset
 (collect.py --resume, or tools/upgrade_dataset.py --finish), which writes it as the episode it was.
@@ -27,7 +27,7 @@ LeRobotDataset sees it once the stretch ends, or after a kill once the next writ
 The promises, each tested (tests/test_recorder.py, tests/test_lerobot_dataset.py) and measured
 (benchmarks/kill_collect.py):
 - One writer per dataset: an OS lock (`.NAME.writer`, flock) held for the whole recording; only
-  its holder cleans up what a killed writer left. Readers (land.dataset.load) never change
+  its holder cleans up what a killed writer left. Readers (land.data.load) never change
   anything and read the last commit whole: the swap waits while one holds `.NAME.lock` shared.
 - A kill -9 loses at most the frames of the last 2 x `commit_every_s` seconds. lerobot's writer is
   slower than the simulator (70-230 frames/s against 600-1500), so the producer waits for it: a
@@ -57,8 +57,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..spec import FPS
 from . import image_stats
-from .dataset import (
+from .schema import (
     FEATURES,
     SCHEMA_KEY,
     SCHEMA_VERSION,
@@ -78,7 +79,6 @@ from .dataset import (
     unfinished_segments,
     write_segment,
 )
-from .spec import FPS
 
 # lerobot's stats take a histogram of next.done and the intervention flags, and numpy says once
 # that it casts the bools to uint8 (right, and nothing to act on).
@@ -206,7 +206,7 @@ def _why(e: BaseException, where: Path) -> str:
 
 
 def _row(f: Frame) -> dict:
-    """A frame in FEATURES (land/dataset.py says what each is)."""
+    """A frame in FEATURES (land/data/schema.py says what each is)."""
     return {
         "observation.image": f.image,
         "action": np.array([f.heading_change, f.speed], np.float32),

@@ -1,6 +1,6 @@
 """Datasets bigger than memory: the frames' labels in memory, their images read from disk on demand.
 
-land.dataset.load() decodes every image into memory: 110 MB a km (55 KB a frame, 2,000 frames a km),
+land.data.load() decodes every image into memory: 110 MB a km (55 KB a frame, 2,000 frames a km),
 2 GB for the paper's 17.4 km, 55 GB for a 500 km fleet. load_lazy() gives the same Frames, except that
 `frames.image` is a DiskImages: indexing it (`frames.image[idx]`, as train.py does for each batch) reads
 those frames' PNG bytes from LeRobot's memory-mapped Arrow copy of the parquet files (the one every
@@ -27,8 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .dataset import DatasetError, Frames, load, read_info, read_segment, reading, repo_id_for, unfinished_segments
-from .spec import IMAGE_HEIGHT, IMAGE_WIDTH
+from ..spec import IMAGE_HEIGHT, IMAGE_WIDTH
+from .loader import Frames, load
+from .schema import DatasetError, read_info, read_segment, reading, repo_id_for, unfinished_segments
 
 
 class DiskImages:
@@ -79,7 +80,7 @@ class DiskImages:
 
 
 def decode(png) -> np.ndarray:
-    """PNG bytes -> (96, 192, 3) RGB, the pixels land.dataset.load decodes."""
+    """PNG bytes -> (96, 192, 3) RGB, the pixels land.data.load decodes."""
     import cv2
 
     return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR_RGB)

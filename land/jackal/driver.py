@@ -26,12 +26,12 @@ from dataclasses import dataclass
 import numpy as np
 import serial
 
-from . import flags
+from .. import flags
+from ..config import option
+from ..robot import Observation
+from ..spec import MAX_SPEED_MPS, REASON_HUMAN, REASON_NONE, SPEED_MPS, STEP_M, TURN_LIMIT
 from . import protocol as P
 from .camera import Fisheye, open_camera
-from .config import option
-from .robot import Observation
-from .spec import MAX_SPEED_MPS, REASON_HUMAN, REASON_NONE, SPEED_MPS, STEP_M, TURN_LIMIT
 
 # A State may move the robot at most MAX_SPEED_MPS * (time since the reference State + JUMP_SLACK_S):
 # the bridge's odometry may lag by up to 0.5 s before it says ODOMETRY_STALE, and states queue up.
@@ -298,7 +298,7 @@ class JackalConfig:
     """the Jackal (with --robot PORT)"""
     camera: str = option("0", "front camera: a device index or path, a video file, an image file, or 'sim' (the "
                               "simulator's view at the odometry pose, for dry runs with tools/jackal_emulator.py)")
-    calibration: str | None = option(None, "fisheye intrinsics of the camera (land/camera.py Fisheye fields); "
+    calibration: str | None = option(None, "fisheye intrinsics of the camera (land/jackal/camera.py Fisheye fields); "
                                            "default: the original's", metavar="JSON")
     speed: float = option(SPEED_MPS, "forward speed in m/s", rule=flags.SPEED)
 

@@ -4,7 +4,7 @@ A frame is SYNC (A5 5A) | type u8 | length u8 | payload | CRC-16/CCITT-FALSE u16
 the CRC over type, length and payload. `Parser` turns a byte stream into messages and counts, then
 skips, whatever is not a valid frame: garbage, truncated frames, bad checksums, unknown types.
 
-Shared by the laptop driver (land/jackal.py), the emulator and the robot's ROS bridge, which runs
+Shared by the laptop driver (land/jackal/driver.py), the emulator and the robot's ROS bridge, which runs
 ROS Noetic's Python 3.8: so standard library only, and nothing newer than 3.8.
 """
 
