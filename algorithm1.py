@@ -91,8 +91,9 @@ def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: 
                                overwrite=True), retrained / "model.safetensors", fresh)
         model = retrained
     final = model
-    step(evaluate.EvaluateConfig(sim=True, policy=["straight", "random", "scripted", f"land={first / 'model.safetensors'}",
-                                                  f"land={final / 'model.safetensors'}"],
+    policies = ["straight", "random", "scripted", f"land={first / 'model.safetensors'}",
+                f"land={final / 'model.safetensors'}"]
+    step(evaluate.EvaluateConfig(sim=True, policy=policies,
                                  km=s.eval_km, planner=planner, seed=TEST_SEED_BASE + SEED_STRIDE * seed,
                                  out=str(results), overwrite=True), results / "results.json", fresh)
 

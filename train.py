@@ -390,8 +390,7 @@ def plot_curves(log: list[dict], path: Path) -> None:
 
 
 def train(cfg: TrainConfig) -> dict:
-    if cfg.method not in ("land", "bc", "kendall"):
-        raise ValueError(f"unknown method '{cfg.method}' (land | bc | kendall)")
+    config.check(cfg)  # a config built in code, not parsed, gets the command line's checks here
     out = Path(cfg.out)
     if (existing := [n for n in RUN_FILES if (out / n).exists()]) and not cfg.overwrite:
         raise ValueError(f"{out} holds a run already ({', '.join(existing)}): pass --overwrite to replace it, "

@@ -28,16 +28,16 @@ from . import flags
 def option(default=MISSING, help: str = "", **metadata):
     """A dataclass field with its help (and any metadata key above); a list default is copied per instance."""
     metadata["help"] = help
-    if isinstance(default, list) or is_dataclass(default):
-        value = default
-        return dataclasses.field(default_factory=lambda: type(value)(value) if isinstance(value, list)
-                                 else dataclasses.replace(value), metadata=metadata)
+    if isinstance(default, list):
+        return dataclasses.field(default_factory=lambda: list(default), metadata=metadata)
     return dataclasses.field(default=default, metadata=metadata)
 
 
-def nested(cls, title: str = "", prefix: str = ""):
-    """A field holding another config, its options in a group titled `title`, named prefix + field."""
-    return dataclasses.field(default_factory=cls, metadata={"title": title, "prefix": prefix})
+def nested(cls, title: str = "", prefix: str = "", default=None):
+    """A field holding another config (by default cls(); `default` gives other defaults, e.g. a study's
+    smaller N), its options in a group titled `title` (default: cls's docstring), named prefix + field."""
+    make = (lambda: dataclasses.replace(default)) if default is not None else cls
+    return dataclasses.field(default_factory=make, metadata={"title": title, "prefix": prefix})
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
@@ -52,57 +52,64 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
         return text
 
 
-def _default(f: dataclasses.Field):
-    return f.default_factory() if f.default_factory is not MISSING else f.default
-
-
 def _base(t):
     """int for int, int | None, list[int] ..., and whether it is a list."""
     args = [a for a in typing.get_args(t) if a is not type(None)]
     if typing.get_origin(t) is list:
         return (args[0] if args else str), True
-    if args and typing.get_origin(t) is not list and len(args) == 1:  # X | None
+    if len(args) == 1:  # X | None
         return _base(args[0])
     return t, False
 
 
-def _options(cls, prefix: str = ""):
-    """(field, dest, flag, type, is_list) of every option of cls, nested configs' included, in order;
-    with ('group', title, cls, prefix) markers where a nested config's group starts."""
-    hints = typing.get_type_hints(cls)
-    for f in fields(cls):
-        m = f.metadata
+class Option(typing.NamedTuple):
+    field: dataclasses.Field
+    dest: str  # the argparse dest: the nested configs' prefixes + the field's name
+    flag: str
+    value: object
+    type: type
+
+
+def _walk(config, prefix: str = ""):
+    """Every Option of a config instance, nested configs' included, in order; ("group", title) and
+    ("end",) around a nested config's options."""
+    hints = typing.get_type_hints(type(config))
+    for f in fields(config):
+        m, value = f.metadata, getattr(config, f.name)
         if is_dataclass(hints[f.name]):
-            yield ("group", m.get("title") or hints[f.name].__doc__, hints[f.name], prefix + m.get("prefix", ""))
-            yield from _options(hints[f.name], prefix + m.get("prefix", ""))
+            yield "group", m.get("title") or hints[f.name].__doc__
+            yield from _walk(value, prefix + m.get("prefix", ""))
             yield ("end",)
         elif m.get("cli", True) and "help" in m:
-            base, is_list = _base(hints[f.name])
             dest = prefix + f.name
-            yield f, dest, m.get("flag") or "--" + dest.replace("_", "-"), base, is_list
+            yield Option(f, dest, m.get("flag") or "--" + dest.replace("_", "-"), value, hints[f.name])
+
+
+def options(config) -> list[Option]:
+    return [item for item in _walk(config) if isinstance(item, Option)]
 
 
 def parser(cls, description: str = "") -> argparse.ArgumentParser:
+    """The argparse parser of cls's options, their defaults those of cls()."""
     p = flags.Parser(description=description, formatter_class=HelpFormatter)
+    required = {o.field.metadata["exclusive"] for o in options(cls()) if o.field.metadata.get("exclusive")
+                and o.field.metadata.get("required")}
     groups, exclusive = [p], {}
-    required = {f.metadata["exclusive"] for f in _all_fields(cls) if f.metadata.get("exclusive")
-                and f.metadata.get("required")}
-    for item in _options(cls):
-        if item[0] == "group":
-            groups.append(p.add_argument_group(item[1]) if item[1] else groups[-1])
+    for item in _walk(cls()):
+        if not isinstance(item, Option):
+            if item[0] == "group":
+                groups.append(p.add_argument_group(item[1]) if item[1] else groups[-1])
+            else:
+                groups.pop()
             continue
-        if item[0] == "end":
-            groups.pop()
-            continue
-        f, dest, flag, base, is_list = item
-        m, default = f.metadata, _default(f)
-        where = groups[-1]
+        f, dest, flag, default, hint = item
+        m, where = f.metadata, groups[-1]
         if m.get("exclusive"):
-            name = m["exclusive"]
-            if name not in exclusive:
-                exclusive[name] = where.add_mutually_exclusive_group(required=name in required)
-            where = exclusive[name]
+            if m["exclusive"] not in exclusive:
+                exclusive[m["exclusive"]] = where.add_mutually_exclusive_group(required=m["exclusive"] in required)
+            where = exclusive[m["exclusive"]]
         kwargs = dict(dest=dest, help=m["help"], default=default)
+        base, is_list = _base(hint)
         if base is bool:
             kwargs["action"] = "store_false" if default else "store_true"
         else:
@@ -115,10 +122,6 @@ def parser(cls, description: str = "") -> argparse.ArgumentParser:
     return p
 
 
-def _all_fields(cls):
-    return [item[0] for item in _options(cls) if item[0] not in ("group", "end")]
-
-
 def _build(cls, values: dict, prefix: str = ""):
     hints, kwargs = typing.get_type_hints(cls), {}
     for f in fields(cls):
@@ -129,21 +132,19 @@ def _build(cls, values: dict, prefix: str = ""):
     return cls(**kwargs)
 
 
-def check(config, prefix: str = "") -> None:
-    """ValueError naming the option of the first value that breaks its rule or its choices; then the
+def check(config) -> None:
+    """ValueError naming the option of the first value that breaks its rule or its choices; then each
     config's own validate() (checks across fields), nested configs' first."""
-    hints = typing.get_type_hints(type(config))
-    for f in fields(config):
-        value, m = getattr(config, f.name), f.metadata
-        if is_dataclass(hints[f.name]):
-            check(value, prefix + m.get("prefix", ""))
-            continue
-        flag = m.get("flag") or "--" + (prefix + f.name).replace("_", "-")
+    for f, _, flag, value, _ in options(config):
+        m = f.metadata
         for v in value if isinstance(value, list) else [value]:
             if m.get("rule") and v is not None and not m["rule"][0](v):
                 raise ValueError(f"{flag} must be {m['rule'][1]}, not {v}")
             if m.get("choices") and v is not None and v not in m["choices"]:
                 raise ValueError(f"{flag} must be one of {', '.join(map(str, m['choices']))}, not {v}")
+    for f in fields(config):
+        if is_dataclass(getattr(config, f.name)) and hasattr(getattr(config, f.name), "validate"):
+            getattr(config, f.name).validate()
     if hasattr(config, "validate"):
         config.validate()
 
@@ -151,8 +152,7 @@ def check(config, prefix: str = "") -> None:
 def parse(cls, argv=None, description: str = ""):
     """The config that a command line gives; argparse's one-line error (exit 2) for a bad one."""
     p = parser(cls, description)
-    values = vars(p.parse_args(argv))
-    config = _build(cls, values)
+    config = _build(cls, vars(p.parse_args(argv)))
     try:
         check(config)
     except ValueError as e:
@@ -160,18 +160,13 @@ def parse(cls, argv=None, description: str = ""):
     return config
 
 
-def argv(config, prefix: str = "") -> list[str]:
-    """The options that give `config` (those that differ from the defaults), for printing and re-running."""
-    out, hints = [], typing.get_type_hints(type(config))
-    for f in fields(config):
-        value = getattr(config, f.name)
-        if is_dataclass(hints[f.name]):
-            out += argv(value, prefix + f.metadata.get("prefix", ""))
+def argv(config) -> list[str]:
+    """The options that give `config`: those that differ from the defaults (type(config)()'s), for
+    printing and re-running."""
+    out, defaults = [], {o.dest: o.value for o in options(type(config)())}
+    for _, dest, flag, value, _ in options(config):
+        if value == defaults[dest]:
             continue
-        m = f.metadata
-        if not m.get("cli", True) or "help" not in m or value == _default(f):
-            continue
-        flag = m.get("flag") or "--" + (prefix + f.name).replace("_", "-")
         if isinstance(value, bool):
             out.append(flag)
         elif isinstance(value, list):

@@ -10,11 +10,11 @@
     execute   m_new[0] (MPC), keep m_new as the next warm start
 
 The image is encoded once per step and the LSTM state is broadcast over the N samples; the rollout
-(land/rollout.py) runs in chunks that fit the CPU's cache, its action embedding, cell and head in fused C kernels where a
-compiler can build them and they are faster on this machine, or all of it, gate matmuls included, in
-one kernel call (the same weights and, to float rounding, the same numbers as model.rollout). Which
-stages the kernels take is measured once per CPU, build and size (`choose`) and kept beside the
-build, so that later runs only read it.
+(land/rollout.py) runs in chunks that fit the CPU's cache, its action embedding, cell and head in fused
+C kernels where a compiler can build them and they are faster on this machine, or all of it, gate
+matmuls included, in one kernel call (the same weights and, to float rounding, the same numbers as
+model.rollout). Which stages the kernels take is measured once per CPU, build and size (`choose`) and
+kept beside the build, so that later runs only read it.
 """
 
 from dataclasses import dataclass

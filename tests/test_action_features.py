@@ -71,4 +71,7 @@ def test_train_with_path_features_and_plan_with_them(small_dataset, tmp_path):
 def test_unknown_action_features_are_refused(small_dataset, tmp_path, capsys):
     with pytest.raises(SystemExit):
         train.main(["--data", str(small_dataset), "--action-features", "curvature", "--out", str(tmp_path / "r")])
-    assert "--action-features must be one of turn, path" in capsys.readouterr().err
+    assert "argument --action-features: invalid choice: 'curvature' (choose from 'turn', 'path')" in \
+        capsys.readouterr().err
+    with pytest.raises(ValueError, match="--action-features must be one of turn, path, not curvature"):
+        train.train(train.TrainConfig(data=[str(small_dataset)], action_features="curvature", out=str(tmp_path / "r")))

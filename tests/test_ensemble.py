@@ -1,7 +1,6 @@
 """The ensemble (land/ensemble.py): its planner, the disagreement term, stop-and-ask in a real
 closed loop, the offline ask count, calibration metrics, and tools/ensemble_study on a recorded drive."""
 
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -103,7 +102,7 @@ def test_the_study_records_its_drive_and_measures_calibration_on_it(checkpoints,
     from tools import ensemble_study
 
     members = load_members(checkpoints)
-    args = SimpleNamespace(km=0.05, num_samples=64)
+    args = ensemble_study.parse_args(["--km", "0.05", "--num-samples", "64"])
     result = ensemble_study.drive(members, 0, args, record=tmp_path / "test_drive")
     assert result["metres"] == pytest.approx(50.0) and result["requests"] == 0
     c = ensemble_study.calibration(members, tmp_path / "test_drive", prior=0.2)

@@ -4,6 +4,7 @@ the route's cue and decisions in a real closed loop, and tools/junction_study's 
 import numpy as np
 import pytest
 
+from land.planner import PlannerConfig
 from land.spec import REASON_NONE
 from sim2d import ScriptedPolicy, SidewalkEnv
 from sim2d import scene as S
@@ -86,7 +87,7 @@ def test_the_study_drives_junction_scenes_and_counts_the_route(small_checkpoint)
     from tools import junction_study
 
     model = load(small_checkpoint, "land")[0]
-    result = junction_study.drive(model, SEED, 10.0, 0.4, 0.12, 64)
+    result = junction_study.drive(model, SEED, 10.0, 0.4, 0.12, PlannerConfig(num_samples=64))
     assert result["metres"] == pytest.approx(120.0)
     assert result["junctions"] >= 1 and 0 <= result["success"] <= 1
     assert all(took in ("left", "straight", "disengaged", "skipped") for _, took in result["outcomes"])

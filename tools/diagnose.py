@@ -14,16 +14,18 @@ The truth costs H simulated steps per candidate, so N is small here (256, not 81
     python tools/diagnose.py --checkpoint runs/repro/land_seed0/model.safetensors --km 0.3
 """
 
-import argparse
 import json
 import sys
 from collections import deque
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
+from land import config, flags
+from land.config import nested, option
 from land.metrics import auroc, reason_counts
 from land.model import load
 from land.planner import Planner, PlannerConfig
@@ -79,19 +81,23 @@ def drive(planner: Planner, use_truth: bool, steps: int, seed: int, desc: str) -
     return out
 
 
+@dataclass
+class DiagnoseConfig:
+    checkpoint: str = option("", "a LaND model trained by train.py", required=True)
+    km: float = option(0.3, "engaged distance of each drive", rule=flags.POSITIVE)
+    seed: int = option(TEST_SEED_BASE, "first test scene", rule=flags.at_least(0))
+    out: str | None = option(None, "write the results as JSON here")
+    planner: PlannerConfig = nested(PlannerConfig, "the planner (N small: the truth costs N x H steps)",
+                                    default=PlannerConfig(num_samples=256))
+
+
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--checkpoint", required=True, help="a LaND model trained by train.py")
-    p.add_argument("--km", type=float, default=0.3, help="engaged distance of each drive")
-    p.add_argument("--num-samples", type=int, default=256, help="N candidates per step (truth costs N x H steps)")
-    p.add_argument("--seed", type=int, default=TEST_SEED_BASE, help="first test scene")
-    p.add_argument("--out", help="write the results as JSON here")
-    args = p.parse_args(argv)
+    args = config.parse(DiagnoseConfig, argv, __doc__)
     model, _ = load(args.checkpoint, "land")
     steps = int(round(args.km * 1000 / STEP_M))
     results = {}
     for name, use_truth in (("oracle", True), ("model", False)):
-        planner = Planner(model, PlannerConfig(num_samples=args.num_samples))
+        planner = Planner(model, args.planner)
         results[name] = drive(planner, use_truth, steps, args.seed, name)
     for name, r in results.items():
         each = f"{r['m_per_disengagement']:.1f} m each" if r["m_per_disengagement"] else "none"

@@ -23,17 +23,18 @@ Writes runs/beyond/ensemble/, data/beyond/ensemble/, results/beyond/ensemble/ an
 docs/img/ensemble_asks.png, docs/img/ensemble_calibration.png.
 """
 
-import argparse
 import json
 import sys
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import torch
 
 import train
+from land import config, flags, stages
 from land import ensemble as E
-from land import stages
+from land.config import nested, option
 from land.data import load
 from land.data.recorder import Recorder
 from land.drive import run
@@ -50,18 +51,21 @@ ASK_QUANTILES = (90, 97)
 SCORES = {"uncertainty": "ensemble spread of P(within H)", "plan_prob": "ensemble mean P(within H)"}
 
 
-def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds of study 1's exact-monitor runs")
-    p.add_argument("--members", type=int, default=3, help="K, models in the ensemble")
-    p.add_argument("--steps", type=int, default=1500, help="training steps of the added members (as study 1)")
-    p.add_argument("--km", type=float, default=0.6, help="km of test sidewalks per drive (as study 1)")
-    p.add_argument("--num-samples", type=int, default=1024, help="planner samples N")
-    p.add_argument("--threads", type=int, default=1, help="torch threads")
-    p.add_argument("--monitor-root", default="beyond/monitor", help="study 1's data/ROOT and runs/ROOT")
-    p.add_argument("--root", default="beyond/ensemble", help="data/ROOT, runs/ROOT, results/ROOT")
-    p.add_argument("--plot", action="store_true", help="only summarise what exists")
-    return p.parse_args(argv)
+@dataclass
+class EnsembleStudyConfig:
+    seeds: list[int] = option([0, 1, 2], "seeds of study 1's exact-monitor runs")
+    members: int = option(3, "K, models in the ensemble", rule=flags.at_least(1))
+    steps: int = option(1500, "training steps of the added members (as study 1)", rule=flags.at_least(1))
+    km: float = option(0.6, "km of test sidewalks per drive (as study 1)", rule=flags.POSITIVE)
+    threads: int = option(1, "torch threads", rule=flags.at_least(1))
+    monitor_root: str = option("beyond/monitor", "study 1's data/ROOT and runs/ROOT")
+    root: str = option("beyond/ensemble", "data/ROOT, runs/ROOT, results/ROOT")
+    plot: bool = option(False, "only summarise what exists")
+    planner: PlannerConfig = nested(PlannerConfig, default=PlannerConfig(num_samples=1024))
+
+
+def parse_args(argv=None) -> EnsembleStudyConfig:
+    return config.parse(EnsembleStudyConfig, argv, __doc__)
 
 
 def members_of(seed: int, args) -> list[Path]:
@@ -83,7 +87,7 @@ def drive(members, seed: int, args, disagreement=0.0, threshold=float("inf"), re
     """One drive of the seed's test sidewalks: distance per disengagement, requests, the step log."""
     test = TEST_SEED_BASE + stages.SEED_STRIDE * seed
     robot = SimRobot(seed=test)
-    planner = E.EnsemblePlanner(members, PlannerConfig(num_samples=args.num_samples, disagreement=disagreement,
+    planner = E.EnsemblePlanner(members, replace(args.planner, disagreement=disagreement,
                                                      seed=test))
     policy = E.StopAndAsk(planner, ScriptedPolicy(robot.env), threshold, TAKEOVER_M, score)
     recorder = Recorder(record) if record is not None else None

@@ -14,16 +14,16 @@ The models are study 1's exact-monitor models (one per seed), each on its own sc
 Writes results/beyond/junctions/ (SEED_ALPHA.json, summary.json, table.md) and docs/img/junctions.png.
 """
 
-import argparse
 import json
 import statistics
 import sys
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import torch
 
-from land import stages
+from land import config, flags, stages
+from land.config import nested, option
 from land.drive import run
 from land.model import load
 from land.planner import Planner, PlannerConfig
@@ -47,29 +47,33 @@ class GoalCue:
         return self.planner(obs)
 
 
-def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="study 1's exact-monitor seeds")
-    p.add_argument("--alphas", type=float, nargs="+", default=list(ALPHAS), help="weights of the goal term")
-    p.add_argument("--goal-left", type=float, default=0.4, help="g for a left command (rad per 0.5 m step)")
-    p.add_argument("--km", type=float, default=1.0, help="km of junction scenes per drive")
-    p.add_argument("--first-scene", type=int, default=150_000,
-                   help="first junction scene (test palette; seed K adds K x 1000)")
-    p.add_argument("--num-samples", type=int, default=1024, help="planner samples N")
-    p.add_argument("--threads", type=int, default=1, help="torch threads")
-    p.add_argument("--monitor-root", default="beyond/monitor", help="study 1's runs/ROOT")
-    p.add_argument("--out", default="results/beyond/junctions", help="results directory")
-    p.add_argument("--figure", default="docs/img/junctions.png", help="the figure")
-    p.add_argument("--plot", action="store_true", help="only summarise what exists")
-    return p.parse_args(argv)
+@dataclass
+class JunctionStudyConfig:
+    seeds: list[int] = option([0, 1, 2], "study 1's exact-monitor seeds")
+    alphas: list[float] = option(list(ALPHAS), "weights of the goal term", rule=flags.NON_NEGATIVE)
+    goal_left: float = option(0.4, "g for a left command (rad per 0.5 m step)", rule=flags.FINITE)
+    km: float = option(1.0, "km of junction scenes per drive", rule=flags.POSITIVE)
+    first_scene: int = option(150_000, "first junction scene (test palette; seed K adds K x 1000)",
+                              rule=flags.at_least(0))
+    threads: int = option(1, "torch threads", rule=flags.at_least(1))
+    monitor_root: str = option("beyond/monitor", "study 1's runs/ROOT")
+    out: str = option("results/beyond/junctions", "results directory")
+    figure: str = option("docs/img/junctions.png", "the figure")
+    plot: bool = option(False, "only summarise what exists")
+    planner: PlannerConfig = nested(PlannerConfig, "the planner (alpha and goal are set per drive)",
+                                    default=PlannerConfig(num_samples=1024))
 
 
-def drive(model, scene: int, alpha: float, goal_left: float, km: float, num_samples: int) -> dict:
+def parse_args(argv=None) -> JunctionStudyConfig:
+    return config.parse(JunctionStudyConfig, argv, __doc__)
+
+
+def drive(model, scene: int, alpha: float, goal_left: float, km: float, planner: PlannerConfig) -> dict:
     """One drive over junction scenes from `scene`: every junction's (command, what it took), and the
     distance per disengagement."""
     robot = SimRobot(seed=scene)
     robot.env = JunctionEnv()
-    planner = Planner(model, PlannerConfig(num_samples=num_samples, seed=scene))
+    planner = Planner(model, replace(planner, seed=scene))
     log, status = run(robot, GoalCue(planner, robot.env, alpha, {"left": goal_left, "straight": 0.0}),
                       km * 1000, None, f"junctions from {scene}, alpha={alpha:g}")
     if status:
@@ -141,7 +145,7 @@ def main(argv=None) -> int:
                 path = out / f"s{seed}_alpha{alpha:g}.json"
                 if not path.exists():
                     scene = args.first_scene + stages.SEED_STRIDE * seed
-                    result = drive(model, scene, alpha, args.goal_left, args.km, args.num_samples)
+                    result = drive(model, scene, alpha, args.goal_left, args.km, args.planner)
                     path.write_text(json.dumps({"seed": seed, **result}))
     rows = [json.loads(p.read_text()) for p in sorted(out.glob("s*_alpha*.json"))]
     if not rows:

@@ -16,10 +16,10 @@ Writes data/beyond/monitor/, runs/beyond/monitor/, results/beyond/monitor/ (SETT
 summary.json, table.md) and docs/img/monitor_study.png.
 """
 
-import argparse
 import json
 import statistics
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +28,8 @@ import torch
 import collect
 import evaluate
 import train
-from land import stages
+from land import config, flags, stages
+from land.config import nested, option
 from land.data import load
 from land.ensemble import ece, window_predictions
 from land.metrics import auroc
@@ -48,24 +49,27 @@ HABITS = {"delay": "reaction delay (m)", "miss": "probability of missing a failu
 FIRST_SCENES = {"random": 1_000, "straight": 20_000}  # algorithm1's bootstrap scenes
 
 
-def parse_args(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds (0-9, as algorithm1.py --seed)")
-    p.add_argument("--only", nargs="+", choices=list(SETTINGS), help="only these settings (default: all)")
-    p.add_argument("--random-km", type=float, default=1.0, help="km of random-policy data per run")
-    p.add_argument("--straight-km", type=float, default=0.5, help="km of straight-ahead data per run")
-    p.add_argument("--steps", type=int, default=1500, help="training steps (batch 32)")
-    p.add_argument("--eval-km", type=float, default=0.6, help="km of test sidewalks per model")
-    p.add_argument("--num-samples", type=int, default=1024, help="planner samples N at evaluation")
-    p.add_argument("--threads", type=int, default=1, help="torch threads (1 on a shared 2-core machine)")
-    p.add_argument("--truth-km", type=float, default=0.5,
-                   help="km of random driving on test sidewalks, exact monitor: the truth the models are scored on")
-    p.add_argument("--probe", default="runs/beyond/ranking_probe.npz",
-                   help="tools/ranking.py's probe of candidates and their truth (built there if missing)")
-    p.add_argument("--root", default="beyond/monitor", help="data/ROOT, runs/ROOT, results/ROOT")
-    p.add_argument("--plot", action="store_true", help="only summarise what the runs wrote")
-    p.add_argument("--figure", default="docs/img/monitor_study.png", help="the figure")
-    return p.parse_args(argv)
+@dataclass
+class MonitorStudyConfig:
+    seeds: list[int] = option([0, 1, 2], "seeds (0-9, as algorithm1.py --seed)")
+    only: list[str] = option([], "only these settings (default: all)", choices=tuple(SETTINGS))
+    random_km: float = option(1.0, "km of random-policy data per run", rule=flags.POSITIVE)
+    straight_km: float = option(0.5, "km of straight-ahead data per run", rule=flags.POSITIVE)
+    steps: int = option(1500, "training steps (batch 32)", rule=flags.at_least(1))
+    eval_km: float = option(0.6, "km of test sidewalks per model", rule=flags.POSITIVE)
+    threads: int = option(1, "torch threads (1 on a shared 2-core machine)", rule=flags.at_least(1))
+    truth_km: float = option(0.5, "km of random driving on test sidewalks, exact monitor: the truth the models are "
+                                  "scored on", rule=flags.POSITIVE)
+    probe: str = option("runs/beyond/ranking_probe.npz", "tools/ranking.py's probe of candidates and their truth "
+                                                          "(built there if missing)")
+    root: str = option("beyond/monitor", "data/ROOT, runs/ROOT, results/ROOT")
+    plot: bool = option(False, "only summarise what the runs wrote")
+    figure: str = option("docs/img/monitor_study.png", "the figure")
+    planner: PlannerConfig = nested(PlannerConfig, "the planner at evaluation", default=PlannerConfig(num_samples=1024))
+
+
+def parse_args(argv=None) -> MonitorStudyConfig:
+    return config.parse(MonitorStudyConfig, argv, __doc__)
 
 
 def monitor_of(setting: str) -> MonitorConfig:
@@ -89,7 +93,7 @@ def run_one(setting: str, seed: int, args) -> None:
     test = TEST_SEED_BASE + stages.SEED_STRIDE * seed
     policies = [f"land={model}"] + (["straight"] if setting == "exact" else [])  # straight: once per seed
     stages.step(evaluate.EvaluateConfig(sim=True, policy=policies, km=args.eval_km,
-                                        planner=PlannerConfig(num_samples=args.num_samples), seed=test,
+                                        planner=args.planner, seed=test,
                                         out=str(results), overwrite=True), results / "results.json", False)
 
 
