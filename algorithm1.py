@@ -44,6 +44,7 @@ class Scale:
     lr: float = 1e-4  # train.py --lr of the first model (paper: 1e-4)
     retrain_lr: float = 1e-4  # and of each retraining
     random_parts: int = 1  # the random data as this many datasets, on scenes PART_STRIDE apart, collected side by side
+    encoder: str = "small_cnn"  # train.py --encoder
 
 
 PAPER = Scale(random_km=6.0, straight_km=3.0, noisy_km=0.0, land_km=8.4, steps=6000, retrain_steps=3000, batch_size=64,
@@ -73,7 +74,7 @@ def run(scale: Scale, data: Path, runs: Path, results: Path, fresh: bool, seed: 
     run_chains(chains, fresh, jobs)
     bootstrap = [stage.out for [(stage, _)] in chains]  # each chain is one collection
     first = runs / "land_round0"
-    step(train.TrainConfig(data=bootstrap, colour_jitter=s.colour_jitter, lr=s.lr, steps=s.steps,
+    step(train.TrainConfig(data=bootstrap, encoder=s.encoder, colour_jitter=s.colour_jitter, lr=s.lr, steps=s.steps,
                            batch_size=s.batch_size, eval_every=max(s.steps // 6, 1), seed=seed, out=str(first),
                            overwrite=True), first / "model.safetensors", fresh)
     planner = PlannerConfig(num_samples=s.num_samples)

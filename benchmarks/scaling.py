@@ -29,9 +29,9 @@ from matplotlib.ticker import ScalarFormatter
 
 ROOT = Path(__file__).resolve().parents[1]
 from _machine import describe  # noqa: E402
+from train_speed import training_rates  # noqa: E402
 
 import collect  # noqa: E402
-from benchmarks.train_speed import training_rates  # noqa: E402
 from land.data.schema import load  # noqa: E402
 from land.model import DisengagementModel, ModelConfig  # noqa: E402
 from land.planner import Planner, PlannerConfig  # noqa: E402

@@ -31,7 +31,7 @@ from land.data import load
 from land.windows import Windows, split_by_stretch
 
 
-def training_rates(frames, batches: list[int], rounds: int, steps: int) -> dict:
+def training_rates(frames, batches: list[int], rounds: int, steps: int, encoder: str = "small_cnn") -> dict:
     """Samples/s of train.py's fit_land (no holdout evaluation) at each batch size: {batch: [rate per
     round]}, the batch sizes in turn each round (a load spike then hits them alike), after one warm-up
     round."""
@@ -40,7 +40,7 @@ def training_rates(frames, batches: list[int], rounds: int, steps: int) -> dict:
     rates = {b: [] for b in batches}
     for r in range(rounds + 1):
         for b in batches:
-            cfg = train.TrainConfig(batch_size=b, steps=steps, device="cpu")
+            cfg = train.TrainConfig(batch_size=b, steps=steps, device="cpu", encoder=encoder)
             torch.manual_seed(0)
             model, _ = train.build_model(cfg, "cpu")
             with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):  # tqdm
@@ -70,6 +70,8 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=200, help="training steps per timed run")
     p.add_argument("--rounds", type=int, default=3, help="timed training runs (after one warm-up run)")
     p.add_argument("--data", nargs="+", help="datasets to use (default: record 1 km of random driving)")
+    p.add_argument("--encoders", nargs="+", default=["small_cnn"], choices=("small_cnn", "patch_cnn"),
+                   help="encoders to time, in turn each round (the ratio is the figure to quote)")
     args = p.parse_args()
     print(describe("torch", "numpy"), f"; torch threads {torch.get_num_threads()}")
     with tempfile.TemporaryDirectory() as tmp:
@@ -78,12 +80,22 @@ def main() -> None:
             data = [str(Path(tmp) / "random")]
             collect.main(["--sim", "--policy", "random", "--km", "1", "--out", data[0]])
         frames = load(data)
-    rates = training_rates(frames, [args.batch_size], args.rounds, args.steps)[args.batch_size]
-    rate = statistics.median(rates)
+    rates = {e: [] for e in args.encoders}
+    for _ in range(args.rounds):  # the encoders interleaved, so that the machine's drift hits them alike
+        for e in args.encoders:
+            rates[e] += training_rates(frames, [args.batch_size], 1, args.steps, e)[args.batch_size]
+    print(f"{len(frames)} frames in memory, batch {args.batch_size}, {args.steps} steps a run")
+    for e, runs in rates.items():
+        rate = statistics.median(runs)
+        shown = ", ".join(f"{x:.0f}" for x in runs)
+        print(f"training {e} (train.fit_land): median {rate:.0f} samples/s (runs: {shown}; "
+              f"{1e3 * args.batch_size / rate:.1f} ms a step) -- target >= 1500: {'MET' if rate >= 1500 else 'NOT MET'}")
+    if len(rates) > 1:
+        first = statistics.median(rates[args.encoders[0]])
+        print("  / " + args.encoders[0] + ": " + ", ".join(f"{e} {statistics.median(r) / first:.2f}x"
+                                                          for e, r in list(rates.items())[1:]))
+    rate = statistics.median(rates[args.encoders[0]])
     data_rate = pipeline_rate(frames, args.batch_size, args.steps)
-    print(f"{len(frames)} frames in memory, batch {args.batch_size}, small_cnn, {args.steps} steps a run")
-    print(f"training (train.fit_land): median {rate:.0f} samples/s (runs: {', '.join(f'{x:.0f}' for x in rates)}; "
-          f"{1e3 * args.batch_size / rate:.1f} ms a step) -- target >= 1500: {'MET' if rate >= 1500 else 'NOT MET'}")
     print(f"data pipeline alone: {data_rate:.0f} samples/s, {data_rate / rate:.0f}x the whole step -- "
           f"target >= 5x: {'MET' if data_rate >= 5 * rate else 'NOT MET'}")
 

@@ -25,7 +25,7 @@ SCHEMA = "land-checkpoint/1"
 
 @dataclass
 class ModelConfig:
-    encoder: str = "small_cnn"  # small_cnn (CPU default) | mobilenet_v2 (the paper's)
+    encoder: str = "small_cnn"  # small_cnn (CPU default) | patch_cnn (cheaper) | mobilenet_v2 (the paper's)
     horizon: int = 4  # H (paper: 4)
     lstm: int = 64
     action_embedding: int = 16
@@ -50,6 +50,27 @@ class SmallCNN(nn.Module):
 
     def forward(self, x):
         return self.net(x).flatten(1)
+
+
+class PatchCNN(nn.Module):
+    """SmallCNN with a patchify stem: one 4x4 stride-4 convolution (3 -> 32) in place of its first two
+    layers, then its last three, 96x192 -> 64 x 3 x 6 as SmallCNN. The same width from the third layer
+    on at about half the training cost on a CPU (benchmarks/train_speed.py --encoder)."""
+
+    out_features = 64 * 3 * 6
+
+    def __init__(self):
+        super().__init__()
+        layers = [nn.Conv2d(3, 32, 4, 4), nn.ReLU(inplace=True)]
+        for c_in, c_out in zip([32, 48, 64], [48, 64, 64]):
+            layers += [nn.Conv2d(c_in, c_out, 3, 2, 1), nn.ReLU(inplace=True)]
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, x):
+        return self.net(x).flatten(1)
+
+
+ENCODERS = ("small_cnn", "patch_cnn", "mobilenet_v2")
 
 
 class MobileNetV2Encoder(nn.Module):
@@ -94,9 +115,11 @@ def imagenet_weights_file() -> str:
 def make_encoder(config: ModelConfig) -> nn.Module:
     if config.encoder == "small_cnn":
         return SmallCNN()
+    if config.encoder == "patch_cnn":
+        return PatchCNN()
     if config.encoder == "mobilenet_v2":
         return MobileNetV2Encoder(config.imagenet_weights)
-    raise ValueError(f"unknown encoder '{config.encoder}' (small_cnn | mobilenet_v2)")
+    raise ValueError(f"unknown encoder '{config.encoder}' ({' | '.join(ENCODERS)})")
 
 
 def to_input(images: torch.Tensor) -> torch.Tensor:
