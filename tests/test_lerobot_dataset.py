@@ -223,3 +223,51 @@ def test_schema_1_converts_with_one_command_and_is_refused_with_a_line_naming_it
                       ([str(old), str(new)], "already exists"), ([str(tmp_path / "none"), str(tmp_path / "x")],
                                                                  "does not exist")]:
         assert upgrade_dataset.main(argv) == 2 and why in capsys.readouterr().err
+
+
+def test_the_in_memory_writer_writes_what_lerobots_own_writer_writes(tmp_path, monkeypatch):
+    """land/data/episode_writer.py against lerobot 0.4.4's LeRobotDataset, fed the same frames: the same
+    parquet schema (with the Hugging Face features in its metadata), the same columns, the same pixels
+    (the PNG bytes come from another encoder), the same episode metadata and statistics."""
+    import pyarrow.parquet as pq
+    from lerobot.datasets import lerobot_dataset
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from land.data.episode_writer import InMemoryImagesDataset
+    from land.data.recorder import _row
+
+    image_stats.install()
+    roots, image_files, write_image = {}, [], lerobot_dataset.write_image
+    monkeypatch.setattr(lerobot_dataset, "write_image", lambda *a, **k: (image_files.append(a[1]), write_image(*a, **k)))
+    for name, cls in (("lerobot", LeRobotDataset), ("ours", InMemoryImagesDataset)):
+        ds = cls.create(f"local/{name}", fps=FPS, features=FEATURES, root=tmp_path / name, use_videos=False)
+        k = 0
+        for n in (7, 1, 12):  # a one-frame episode too
+            for t in range(n):
+                ds.add_frame(_row(Frame(_image(k), 0.01 * k, t == n - 1, REASON_STREET * (t == n - 1), (k, 0, 0), 3)))
+                k += 1
+            ds.save_episode()
+        ds.finalize()
+        roots[name] = tmp_path / name
+    assert len(image_files) == 20 and all("lerobot" in str(f) for f in image_files)  # none of ours went to a file
+    assert not image_stats.IN_MEMORY  # every image written and let go
+    theirs, ours = (pq.read_table(roots[n] / "data/chunk-000/file-000.parquet") for n in ("lerobot", "ours"))
+    assert ours.schema.equals(theirs.schema)  # and the features in its metadata; only the first episode's
+    features = [json.loads(t.schema.metadata[b"huggingface"]) for t in (theirs, ours)]  # `datasets` fingerprint
+    assert features[0].pop("fingerprint") and features[0] == features[1]  # is not written
+    for name in theirs.column_names:
+        if name == "observation.image":
+            a, b = (_lerobot(roots[n]) for n in ("lerobot", "ours"))
+            for i in range(len(a)):
+                assert np.array_equal(a[i]["observation.image"].numpy(), b[i]["observation.image"].numpy())
+            assert theirs[name].to_pylist()[3]["path"] == ours[name].to_pylist()[3]["path"] == "frame-000003.png"
+        else:
+            assert ours[name].equals(theirs[name]), name
+    episodes = [pq.read_table(roots[n] / "meta/episodes/chunk-000/file-000.parquet").to_pylist()
+                for n in ("lerobot", "ours")]
+    for e_theirs, e_ours in zip(*episodes):
+        assert e_theirs.keys() == e_ours.keys()
+        for key in e_theirs:
+            assert np.allclose(e_theirs[key], e_ours[key]) if "stats" in key else e_theirs[key] == e_ours[key], key
+    assert json.loads((roots["ours"] / "meta/stats.json").read_text()) == \
+        json.loads((roots["lerobot"] / "meta/stats.json").read_text())

@@ -16,6 +16,20 @@ images are sampled as lerobot samples them); every other feature still goes thro
 import numpy as np
 
 _installed = False
+# Images the episode writer keeps in memory until their episode is written (land/data/episode_writer.py),
+# by the file path lerobot gave them: the statistics sample them from here instead of reading files.
+IN_MEMORY: dict[str, np.ndarray] = {}
+
+
+def sample_images(paths: list[str]) -> np.ndarray:
+    """lerobot's compute_stats.sample_images (the same frames, (N, C, H, W) uint8), from IN_MEMORY where
+    the images are there, else from their files (lerobot's own)."""
+    from lerobot.datasets import compute_stats
+
+    if not all(p in IN_MEMORY for p in paths):
+        return compute_stats.sample_images(paths)
+    chosen = [np.ascontiguousarray(IN_MEMORY[paths[i]].transpose(2, 0, 1)) for i in compute_stats.sample_indices(len(paths))]
+    return np.stack([compute_stats.auto_downsample_height_width(image) for image in chosen])
 
 
 def image_stats(images: np.ndarray, quantiles: list[float]) -> dict[str, np.ndarray]:
@@ -61,7 +75,7 @@ def install() -> None:
         quantiles = quantile_list or compute_stats.DEFAULT_QUANTILES
         is_image = {k: features[k]["dtype"] in ("image", "video") for k in episode_data}
         others = lerobots({k: v for k, v in episode_data.items() if not is_image[k]}, features, quantile_list)
-        return {k: image_stats(compute_stats.sample_images(episode_data[k]), quantiles) if is_image[k] else others[k]
+        return {k: image_stats(sample_images(episode_data[k]), quantiles) if is_image[k] else others[k]
                 for k in episode_data if is_image[k] or k in others}
 
     lerobot_dataset.compute_episode_stats = compute_episode_stats

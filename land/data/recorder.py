@@ -265,7 +265,7 @@ class Recorder:
         self._closed = False
 
     def _open(self, resume: bool, robot_type: str):
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+        from .episode_writer import InMemoryImagesDataset
 
         quiet_datasets()
         image_stats.install()  # exact image statistics (lerobot 0.4.4's std is 0), at a fraction of the cost
@@ -290,16 +290,15 @@ class Recorder:
                 shutil.copytree(self.root / UNFINISHED, self.staging / UNFINISHED, copy_function=os.link)
             return dataset
         _clone(self.root, self.staging)
-        dataset = LeRobotDataset(repo_id_for(self.root), root=self.staging)
-        dataset.start_image_writer(num_processes=0, num_threads=2)
-        return dataset
+        return InMemoryImagesDataset(repo_id_for(self.root), root=self.staging)
 
     def _create(self, robot_type: str):
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
         from lerobot.datasets.utils import write_info
 
-        ds = LeRobotDataset.create(repo_id_for(self.root), fps=FPS, features=FEATURES, root=self.staging,
-                                   robot_type=robot_type, use_videos=False, image_writer_threads=2)
+        from .episode_writer import InMemoryImagesDataset
+
+        ds = InMemoryImagesDataset.create(repo_id_for(self.root), fps=FPS, features=FEATURES, root=self.staging,
+                                          robot_type=robot_type, use_videos=False)
         ds.meta.info[SCHEMA_KEY] = SCHEMA_VERSION
         write_info(ds.meta.info, ds.root)
         return ds
@@ -462,6 +461,8 @@ class Recorder:
         with contextlib.suppress(Exception):
             ds.stop_image_writer()
         ds.meta.metadata_buffer = []
+        for path in [p for p in image_stats.IN_MEMORY if p.startswith(str(ds.root))]:  # an unwritten episode's
+            del image_stats.IN_MEMORY[path]
         for owner in (ds, ds.meta):
             if getattr(owner, "writer", None) is not None:
                 with contextlib.suppress(Exception):
