@@ -238,7 +238,8 @@ def test_the_in_memory_writer_writes_what_lerobots_own_writer_writes(tmp_path, m
 
     image_stats.install()
     roots, image_files, write_image = {}, [], lerobot_dataset.write_image
-    monkeypatch.setattr(lerobot_dataset, "write_image", lambda *a, **k: (image_files.append(a[1]), write_image(*a, **k)))
+    monkeypatch.setattr(lerobot_dataset, "write_image",
+                        lambda *a, **k: (image_files.append(a[1]), write_image(*a, **k)))
     for name, cls in (("lerobot", LeRobotDataset), ("ours", InMemoryImagesDataset)):
         ds = cls.create(f"local/{name}", fps=FPS, features=FEATURES, root=tmp_path / name, use_videos=False)
         k = 0

@@ -28,8 +28,9 @@ def sample_images(paths: list[str]) -> np.ndarray:
 
     if not all(p in IN_MEMORY for p in paths):
         return compute_stats.sample_images(paths)
-    chosen = [np.ascontiguousarray(IN_MEMORY[paths[i]].transpose(2, 0, 1)) for i in compute_stats.sample_indices(len(paths))]
-    return np.stack([compute_stats.auto_downsample_height_width(image) for image in chosen])
+    chosen = [IN_MEMORY[paths[i]] for i in compute_stats.sample_indices(len(paths))]
+    return np.stack([compute_stats.auto_downsample_height_width(np.ascontiguousarray(image.transpose(2, 0, 1)))
+                     for image in chosen])
 
 
 def image_stats(images: np.ndarray, quantiles: list[float]) -> dict[str, np.ndarray]:
