@@ -88,8 +88,9 @@ def main() -> None:
     for e, runs in rates.items():
         rate = statistics.median(runs)
         shown = ", ".join(f"{x:.0f}" for x in runs)
+        verdict = "MET" if rate >= 1500 else "NOT MET"
         print(f"training {e} (train.fit_land): median {rate:.0f} samples/s (runs: {shown}; "
-              f"{1e3 * args.batch_size / rate:.1f} ms a step) -- target >= 1500: {'MET' if rate >= 1500 else 'NOT MET'}")
+              f"{1e3 * args.batch_size / rate:.1f} ms a step) -- target >= 1500: {verdict}")
     if len(rates) > 1:
         first = statistics.median(rates[args.encoders[0]])
         print("  / " + args.encoders[0] + ": " + ", ".join(f"{e} {statistics.median(r) / first:.2f}x"
