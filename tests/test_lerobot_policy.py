@@ -126,3 +126,45 @@ def test_a_policy_for_another_robot_is_refused_in_one_line(tiny_act, tmp_path):
     (other / "config.json").write_text(json.dumps(config))
     with pytest.raises(CheckpointError, match="reads .*observation.images.wrist.*: this robot gives one camera"):
         LeRobotPolicy(str(other), device="cpu")
+
+
+def test_lerobots_make_env_builds_the_sidewalk_from_its_env_config():
+    """--env.type=land_sidewalk (plugins/lerobot_robot_land_jackal): lerobot's make_env, a vector env of
+    land/Sidewalk-v0 whose episode is one stretch of engaged autonomy."""
+    import numpy as np
+    from lerobot.envs.configs import EnvConfig
+    from lerobot.envs.factory import make_env
+
+    from lerobot_robot_land_jackal import LandSidewalkEnv
+
+    assert EnvConfig.get_choice_class("land_sidewalk") is LandSidewalkEnv
+    envs = make_env(LandSidewalkEnv(episode_length=6), n_envs=2)["land_sidewalk"][0]
+    obs, info = envs.reset(seed=[100000, 100001])
+    assert obs["pixels"].shape == (2, 96, 192, 3) and obs["agent_pos"].shape == (2, 3)
+    steps = 0
+    while True:
+        obs, reward, terminated, truncated, info = envs.step(np.array([[0.5, 1.0], [0.0, 1.0]]))  # (turn, speed)
+        steps += 1
+        if terminated[0] or truncated[0]:
+            break
+    assert steps <= 6 and (reward[0] == -1.0) == bool(terminated[0])  # a disengagement ends it, or the limit
+    envs.close()
+
+
+def test_lerobot_eval_evaluates_a_policy_on_the_sidewalk_env(tiny_act, tmp_path):
+    """lerobot's own evaluation script, as a user runs it, on the test sidewalks."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "eval"
+    run = subprocess.run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={tiny_act}",
+                          "--env.type=land_sidewalk", "--env.episode_length=40", "--eval.n_episodes=2",
+                          "--eval.batch_size=1", "--seed=100000", f"--output_dir={out}", "--policy.device=cpu"],
+                         capture_output=True, text=True, timeout=300, env=dict(os.environ, HF_HUB_OFFLINE="1"))
+    assert run.returncode == 0, run.stderr[-3000:]
+    info = json.loads((out / "eval_info.json").read_text())
+    [task] = info["per_task"]
+    assert info["overall"]["n_episodes"] == 2 and task["task_group"] == "land_sidewalk"
+    assert all(r in (-1.0, 0.0) for r in task["metrics"]["sum_rewards"])  # -1: it ended at a disengagement
+    assert all(os.path.getsize(v) > 1000 for v in info["overall"]["video_paths"])  # the top-down view
