@@ -61,10 +61,6 @@ class CollectConfig:
     jackal: JackalConfig = nested(JackalConfig)
 
     def validate(self) -> None:
-        if self.sim == bool(self.robot):
-            raise ValueError("give one of --sim or --robot PORT")
-        if not self.out:
-            raise ValueError("--out is required")
         if self.robot and not self.monitor.exact:
             raise ValueError("--monitor-* set the simulated monitor: on the robot the person is the monitor")
 

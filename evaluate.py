@@ -46,10 +46,6 @@ class EvaluateConfig:
     world: SimConfig = nested(SimConfig)
     planner: PlannerConfig = nested(PlannerConfig)
 
-    def validate(self) -> None:
-        if self.sim == bool(self.dataset):
-            raise ValueError("give one of --sim or --dataset DIR")
-
 
 def prepare(spec: str, cfg: EvaluateConfig) -> tuple:
     """(name, checkpoint, robot, policy) of a --policy NAME[=CHECKPOINT]: its checkpoint loaded and checked."""

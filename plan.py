@@ -46,12 +46,6 @@ class PlanConfig:
     planner: PlannerConfig = nested(PlannerConfig)
     jackal: JackalConfig = nested(JackalConfig)
 
-    def validate(self) -> None:
-        if self.sim == bool(self.robot):
-            raise ValueError("give one of --sim or --robot PORT")
-        if not self.checkpoint:
-            raise ValueError("--checkpoint is required")
-
 
 class Timed:
     """The planner, timed per control step, and paced to real time on request."""

@@ -132,16 +132,32 @@ def _build(cls, values: dict, prefix: str = ""):
     return cls(**kwargs)
 
 
+def _given(value) -> bool:
+    return value not in (None, False, "", [])
+
+
 def check(config) -> None:
-    """ValueError naming the option of the first value that breaks its rule or its choices; then each
-    config's own validate() (checks across fields), nested configs' first."""
+    """ValueError naming the option of the first value that is missing (required), breaks its rule or
+    its choices, or shares an exclusive group with another; then each config's own validate() (checks
+    across fields), nested configs' first. A config built in code gets the command line's checks."""
+    groups = {}
     for f, _, flag, value, _ in options(config):
         m = f.metadata
+        if m.get("exclusive"):
+            groups.setdefault(m["exclusive"], []).append((flag, _given(value), m.get("required")))
+        elif m.get("required") and not _given(value):
+            raise ValueError(f"{flag} is required")
         for v in value if isinstance(value, list) else [value]:
             if m.get("rule") and v is not None and not m["rule"][0](v):
                 raise ValueError(f"{flag} must be {m['rule'][1]}, not {v}")
             if m.get("choices") and v is not None and v not in m["choices"]:
                 raise ValueError(f"{flag} must be one of {', '.join(map(str, m['choices']))}, not {v}")
+    for members in groups.values():
+        given = [flag for flag, is_given, _ in members if is_given]
+        if len(given) > 1:
+            raise ValueError(f"{' and '.join(given)} exclude each other")
+        if not given and any(required for *_, required in members):
+            raise ValueError(f"give one of {' or '.join(flag for flag, *_ in members)}")
     for f in fields(config):
         if is_dataclass(getattr(config, f.name)) and hasattr(getattr(config, f.name), "validate"):
             getattr(config, f.name).validate()

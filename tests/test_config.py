@@ -75,8 +75,14 @@ def test_check_refuses_a_config_built_in_code_by_its_options_name():
         config.check(Outer(name="x", inner=Inner(width=-1.0)))
     with pytest.raises(ValueError, match="--method must be one of land, bc, kendall, not ppo"):
         config.check(train.TrainConfig(data=["d"], method="ppo"))
-    with pytest.raises(ValueError, match="give one of --sim or --robot PORT"):
+    with pytest.raises(ValueError, match="give one of --sim or --robot"):
         config.check(collect.CollectConfig(out="d"))
+    with pytest.raises(ValueError, match="--sim and --robot exclude each other"):
+        config.check(collect.CollectConfig(sim=True, robot="/dev/ttyUSB0", out="d"))
+    with pytest.raises(ValueError, match="--out is required"):
+        config.check(collect.CollectConfig(sim=True))
+    with pytest.raises(ValueError, match="--checkpoint is required"):
+        config.check(plan.PlanConfig(sim=True))
 
 
 @pytest.mark.parametrize("cls", STAGES, ids=lambda c: c.__name__)
