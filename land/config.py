@@ -6,10 +6,11 @@ metadata (option() writes it; sim2d, which may not import land, writes the same 
     num_samples: int = option(8192, "N, sampled action sequences", rule=flags.at_least(1))
 
 parse(Config, argv) builds the argparse parser from the dataclass (a field that is itself a dataclass
-becomes an argument group of its fields, with a prefix if it names one), checks every rule and returns
-the config; argv(config) is the command line that gives it back, which the orchestrators print for each
-stage they run. Our own ~100 lines rather than tyro (a new dependency) or draccus (lerobot's: its
-`--planner.num_samples=8192` and `--sim=true` would change the commands users already type).
+becomes an argument group of its fields, with a prefix if it names one), checks every field (check())
+and returns the config; argv(config) is the command line that gives it back, which the orchestrators
+print for each stage they run. Our own helper over argparse rather than tyro (a new dependency) or
+draccus (lerobot's: its `--planner.num_samples=8192` and `--sim=true` would change the commands users
+already type).
 
 Metadata keys: help; rule (a land/flags.py (test, what) pair, for a value not None); choices; flag (the
 option's name, e.g. "--no-fused-kernels" for a bool that defaults to True); metavar; required;
