@@ -19,6 +19,7 @@ than memory; --pretrained starts MobileNetV2 from torchvision's ImageNet weights
 
 import contextlib
 import ctypes
+import gc
 import json
 import math
 import os
@@ -402,7 +403,11 @@ def train(cfg: TrainConfig) -> dict:
         cfg.imagenet_weights = M.imagenet_weights_file()
     device = start_processes(device_of(cfg.device))
     try:
-        return train_here(cfg, out, device)
+        metrics = train_here(cfg, out, device)
+        if world() > 1:  # leave together: a process that left while rank 0 still wrote aborted at exit
+            gc.collect()  # the DDP wrappers (reference cycles) go before their process group
+            torch.distributed.barrier()
+        return metrics
     finally:
         if torch.distributed.is_initialized():
             torch.distributed.destroy_process_group()
