@@ -61,12 +61,15 @@ print(json.dumps({"steps_per_s": steps / dt, "versions": {p: version(p) for p in
 """
 
 
-def ours(seed: int, steps: int, warmup: int) -> float:
-    """Steps/s of SidewalkEnv over `steps` steps of scene `seed` (after an untimed warm-up)."""
+def ours(seed: int, steps: int, warmup: int, numpy_render: bool = False) -> float:
+    """Steps/s of SidewalkEnv over `steps` steps of scene `seed` (after an untimed warm-up), with the
+    camera's C render (sim2d/render_kernel.c) where it was built, or its numpy path."""
     import numpy as np
 
-    from sim2d import SidewalkEnv
+    from sim2d import SidewalkEnv, render
 
+    built = render.kernel
+    render.kernel = (lambda: None) if numpy_render else built  # every Camera (one a scene) asks it
     rng = np.random.default_rng(seed)
     turns = rng.uniform(-0.5, 0.5, warmup + steps)
     turns[::2] = 0.0  # alternate straight / random turns
@@ -80,6 +83,7 @@ def ours(seed: int, steps: int, warmup: int) -> float:
     for a in actions[warmup:]:
         image, reward, terminated, truncated, info = env.step(a)
     dt = time.perf_counter() - t0
+    render.kernel = built
     assert image.shape == (96, 192, 3), image.shape
     return steps / dt
 
@@ -101,6 +105,8 @@ def main() -> int:
     p.add_argument("--core", type=int, default=0, help="CPU core to pin both simulators to")
     p.add_argument("--pusht-python", type=Path, default=PUSHT_PYTHON, help="python of the gym-pusht venv")
     p.add_argument("--no-pusht", action="store_true", help="measure SidewalkEnv only")
+    p.add_argument("--numpy-render", action="store_true",
+                   help="also time SidewalkEnv with its numpy render (the path without a C compiler) in each repeat")
     args = p.parse_args()
 
     os.sched_setaffinity(0, {args.core})
@@ -113,11 +119,17 @@ def main() -> int:
     if not args.no_pusht and not have_pusht:
         print(f"gym-pusht venv not found at {args.pusht_python}; create it with\n"
               f"    bash benchmarks/setup_pusht_venv.sh\nmeasuring SidewalkEnv only.")
-    rates, pusht_rates, pusht_versions = [], [], None
+    from sim2d import render
+
+    print(f"camera render: {'C (' + Path(render.kernel()._name).name + ')' if render.kernel() else 'numpy'}")
+    rates, pusht_rates, pusht_versions, numpy_rates = [], [], None, []
     for r in range(args.repeats):
         seed = args.seed + r
         rates.append(ours(seed, args.steps, args.warmup))
         line = f"repeat {r + 1}/{args.repeats}  seed {seed}  SidewalkEnv {rates[-1]:7.0f} steps/s"
+        if args.numpy_render:
+            numpy_rates.append(ours(seed, args.steps, args.warmup, numpy_render=True))
+            line += f" (numpy render {numpy_rates[-1]:5.0f})"
         if have_pusht:
             res = pusht(args.pusht_python, args.core, seed, args.steps, args.warmup)
             pusht_rates.append(res["steps_per_s"])
@@ -128,6 +140,10 @@ def main() -> int:
     med = statistics.median(rates)
     print(f"\nSidewalkEnv (96x192 camera rendered every step): median {med:.0f} steps/s on one core "
           f"(min {min(rates):.0f}, max {max(rates):.0f}) -- target >= 2000: {'MET' if med >= 2000 else 'NOT MET'}")
+    if numpy_rates:
+        gain = statistics.median(a / b for a, b in zip(rates, numpy_rates))
+        print(f"SidewalkEnv with the numpy render: median {statistics.median(numpy_rates):.0f} steps/s; the render "
+              f"in use is {gain:.2f}x its speed (median of per-repeat ratios)")
     if have_pusht:
         pmed = statistics.median(pusht_rates)
         ratio = statistics.median(a / b for a, b in zip(rates, pusht_rates))

@@ -1,8 +1,8 @@
 """The planner's fused C kernels (rollout_kernels.c): compiled once per machine, loaded with ctypes.
 
-The build is cached under ~/.cache/land (or $XDG_CACHE_HOME/land), keyed by the source, the compiler,
-its flags and the CPU, since it is compiled for this CPU (-march=native; $LAND_KERNEL_MARCH names
-another target, e.g. haswell for an AVX2-only build). It needs OpenMP, which it then shares with
+The build is cached by land/native.py, keyed by the source, the compiler, its flags and the CPU,
+since it is compiled for this CPU (-march=native; $LAND_KERNEL_MARCH names another target, e.g.
+haswell for an AVX2-only build). It needs OpenMP, which it then shares with
 PyTorch (import torch first: its libgomp.so.1 is the one the library binds to). Where no C compiler
 with OpenMP works (Windows, Apple clang), `load()` returns None with one warning and the planner runs
 the same arithmetic in PyTorch ops.
@@ -16,15 +16,13 @@ import ctypes
 import hashlib
 import json
 import os
-import platform
-import shutil
-import subprocess
-import tempfile
 import warnings
 from functools import cache
 from pathlib import Path
 
 import torch  # noqa: F401  (loaded first, so the kernels bind to its libgomp.so.1)
+
+from land import native
 
 SOURCE = Path(__file__).with_name("rollout_kernels.c")
 COMMON = ["-O3", "-shared", "-fPIC", "-fopenmp", "-fno-trapping-math"]  # without it, AVX2 gcc leaves the cell scalar
@@ -41,61 +39,28 @@ SIGNATURES = {
 }
 
 
-def _cpu() -> str:
-    try:  # the CPU's model and flags: a build for one CPU may not run on another sharing this home
-        return "".join(line for line in Path("/proc/cpuinfo").read_text().splitlines()[:30]
-                       if line.startswith(("model name", "flags")))
-    except OSError:
-        return platform.processor()
-
-
-def _build(compiler: str, target: Path) -> bool:
-    for tuned in TUNED:
-        flags = COMMON + tuned
-        with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
-            out = Path(tmp) / target.name
-            if subprocess.run([compiler, *flags, str(SOURCE), "-o", str(out)], capture_output=True).returncode == 0:
-                os.replace(out, target)  # atomic: a concurrent build never sees half a library
-                return True
-    return False
-
-
 def _fallback(why: str) -> None:
     warnings.warn(f"{why}: the planner runs its rollout in PyTorch ops (slower)", stacklevel=3)
-
-
-def cache_dir() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "land"
 
 
 @cache
 def load() -> ctypes.CDLL | None:
     """The compiled kernels, or None (with one warning) where they cannot be built. `lib.build` is
     the build's key: a hash of the source, the compiler and its flags, and the CPU's model and flags."""
-    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
-    if compiler is None:
-        return _fallback("no C compiler found")
     try:
-        version = subprocess.run([compiler, "--version"], capture_output=True, text=True).stdout
-        flags = [f for tuned in TUNED for f in tuned]
-        key = hashlib.sha256("\n".join([SOURCE.read_text(), *COMMON, *flags, version, _cpu()]).encode())
-        cache_dir().mkdir(parents=True, exist_ok=True)
-        library = cache_dir() / f"rollout_kernels-{key.hexdigest()[:16]}.so"
-        if not library.exists() and not _build(compiler, library):
-            return _fallback(f"{compiler} could not build {SOURCE.name} with OpenMP")
-        lib = ctypes.CDLL(str(library))
-    except OSError as e:
-        return _fallback(f"the fused kernels could not be built or loaded ({e})")
+        lib, key = native.build(SOURCE, COMMON, TUNED)
+    except native.BuildError as e:
+        return _fallback(f"{e} (with OpenMP)")
     for name, argtypes in SIGNATURES.items():
         getattr(lib, name).argtypes, getattr(lib, name).restype = argtypes, None
     lib.rollout_lanes.argtypes, lib.rollout_lanes.restype = [], ctypes.c_long
-    lib.build = key.hexdigest()[:16]
+    lib.build = key
     return lib
 
 
 def _choice_path(key: dict) -> Path:
     name = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
-    return cache_dir() / f"rollout_choice-{key['build']}-{name}.json"
+    return native.cache_dir() / f"rollout_choice-{key['build']}-{name}.json"
 
 
 def read_choice(key: dict) -> dict | None:

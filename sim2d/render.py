@@ -13,12 +13,17 @@ same distance, so ground sampling is an outer product; obstacles are ray-cast pe
 drawn between their bottom and top heights, so they stand up in the image.
 """
 
+import ctypes
 import functools
 import math
+import os
+import warnings
+from pathlib import Path
 
 import cv2
 import numpy as np
 
+from land import native
 from land.spec import CAMERA_FOV_DEG, IMAGE_HEIGHT, IMAGE_WIDTH
 
 from . import scene as S
@@ -231,6 +236,28 @@ class GroundMap:
         return int(self.win[0][(int(y / RES) + OFFSET_PX) & WRAP, (int(x / RES) + OFFSET_PX) & WRAP]) >> MATERIAL_SHIFT
 
 
+KERNEL = Path(__file__).with_name("render_kernel.c")
+_P, _L = ctypes.c_void_p, ctypes.c_long
+
+
+@functools.cache
+def kernel() -> ctypes.CDLL | None:
+    """render_kernel.c, built once per machine (land/native.py), or None: where it cannot be built (one
+    warning) or where SIM2D_NUMPY_RENDER=1 asks for the numpy path. Both draw the same images bit for
+    bit; the kernel does less work (each ray stops at its first obstacle) in one pass."""
+    if os.environ.get("SIM2D_NUMPY_RENDER") == "1":
+        return None
+    try:  # no -ffast-math, no fused multiply-add: numpy's rounding, step by step
+        lib, _ = native.build(KERNEL, ["-O3", "-shared", "-fPIC", "-ffp-contract=off"], (["-march=native"], []))
+    except native.BuildError as e:
+        warnings.warn(f"{e}: the camera renders with numpy (the same images, slower)", stacklevel=2)
+        return None
+    lib.render_frame.argtypes = [_P, _P, _L, _L, _P, _P, _L, _L, _P, _P, _L, ctypes.c_float, ctypes.c_float,
+                                 _P, _L, _L, _P, ctypes.c_double, _P, _P, _L, _P, _P, _P]
+    lib.render_frame.restype = None
+    return lib
+
+
 def _bounds(polygons: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """Bounding boxes as ((min x, min y), (max x, max y)), each a contiguous array over the polygons."""
     if not polygons:
@@ -290,6 +317,19 @@ class Camera:
         self.ob_colours = np.stack([faded([o.color_top for o in obs]), faded([o.color for o in obs])], 1)
         self.ray_fog = np.minimum((self.ray * self.fog_scale).astype(np.int32), FOG_LEVELS - 1)  # per ray sample
         self.glare = _glare_template(self, style)
+        self.kernel = kernel()
+        if self.kernel is not None:  # the kernel's inputs that stay fixed for this scene, kept alive here
+            self.workspace = np.empty_like(self.sky)
+            fixed = [ground.win[0], ground.win[1], ground.lut, self.distances, self.sky, self.neg_tan,
+                     self.ob_heights, self.ob_colours, self.ray_fog]
+            assert all(a.flags.c_contiguous for a in fixed) and self.ob_colours.dtype == np.uint32
+            n, m = len(self.ground_dist), len(self.ray)
+            assert self.first_ground_row + n == IMAGE_HEIGHT  # the ground rows reach the image's bottom
+            self.head = (ground.win[0].ctypes.data, ground.win[1].ctypes.data, WRAP, SHIFT, ground.lut.ctypes.data,
+                         self.distances.ctypes.data, n, m)
+            self.tail = (self.sky.ctypes.data, IMAGE_HEIGHT, self.first_ground_row, self.neg_tan.ctypes.data,
+                         CAMERA_HEIGHT, self.ob_heights.ctypes.data, self.ob_colours.ctypes.data, FOG_LEVELS,
+                         self.ray_fog.ctypes.data, self.workspace.ctypes.data)
 
     def render(self, x: float, y: float, yaw: float) -> np.ndarray:
         """The 96 x 192 RGB image from the robot at (x, y) heading yaw."""
@@ -298,6 +338,19 @@ class Camera:
         cy = np.float32((y + CAMERA_FORWARD * np.sin(yaw)) / RES + OFFSET_PX)
         cos_a = (np.cos(self.azimuth + yaw) / RES).astype(np.float32)
         sin_a = (np.sin(self.azimuth + yaw) / RES).astype(np.float32)
+        # A fresh array every time: callers keep frames (the recorder buffers them for seconds).
+        out = np.empty((IMAGE_HEIGHT, IMAGE_WIDTH, 3), np.uint8)
+        if self.kernel is not None:
+            self.kernel.render_frame(*self.head, cos_a.ctypes.data, sin_a.ctypes.data, IMAGE_WIDTH, cx, cy,
+                                     *self.tail, out.ctypes.data)
+        else:
+            self._render_numpy(code, obstacle, cx, cy, cos_a, sin_a, out)
+        if self.glare is not None:
+            self._add_glare(out, yaw)
+        return out
+
+    def _render_numpy(self, code, obstacle, cx, cy, cos_a, sin_a, out) -> None:
+        """render_kernel.c's work in numpy: where no C compiler is at hand, the same image into out."""
         img = self.sky.copy()  # (96, 192) packed RGBA
         # One set of raster indices for both the ground rows (every pixel of a row sees the flat
         # ground at the same distance) and the obstacle rays (samples along each column's azimuth).
@@ -315,12 +368,7 @@ class Camera:
         split = np.clip(split, top, bottom)
         colours = self.ob_colours[k, :, self.ray_fog[first]]  # (column, upper | lower)
         _paint_runs(img, np.concatenate([top, split]), np.concatenate([split, bottom]), colours.T.ravel())
-        # A fresh array every time: callers keep frames (the recorder buffers them for seconds).
-        out = np.empty((IMAGE_HEIGHT, IMAGE_WIDTH, 3), np.uint8)
         cv2.mixChannels([img.view(np.uint8).reshape(IMAGE_HEIGHT, IMAGE_WIDTH, 4)], [out], [0, 0, 1, 1, 2, 2])
-        if self.glare is not None:
-            self._add_glare(out, yaw)
-        return out
 
     def _add_glare(self, img: np.ndarray, yaw: float) -> None:
         """The sun's bloom added to img in place, where the sun is in view."""

@@ -102,11 +102,15 @@ def test_no_import_circle():
     assert cycles(graph()) == []
 
 
-def test_sim2d_imports_nothing_of_land_but_land_spec():
+LEAVES = {"land.spec", "land.native"}  # the constants and the C build: what sim2d may use of land
+
+
+def test_sim2d_imports_nothing_of_land_but_its_leaves():
     g = graph()
-    bad = {m: sorted(t for t in ts if t.split(".")[0] == "land" and t != "land.spec")
+    bad = {m: sorted(t for t in ts if t.split(".")[0] == "land" and t not in LEAVES)
            for m, ts in g.items() if m.split(".")[0] == "sim2d"}
     assert {m: t for m, t in bad.items() if t} == {}
+    assert {leaf: sorted(g[leaf]) for leaf in LEAVES if g[leaf]} == {}  # leaves: nothing of the project
 
 
 def test_land_reaches_sim2d_through_one_module():
