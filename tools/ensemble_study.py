@@ -56,6 +56,7 @@ class EnsembleStudyConfig:
     seeds: list[int] = option([0, 1, 2], "seeds of study 1's exact-monitor runs")
     members: int = option(3, "K, models in the ensemble", rule=flags.at_least(1))
     steps: int = option(1500, "training steps of the added members (as study 1)", rule=flags.at_least(1))
+    lr: float = option(1e-4, "train.py --lr of the added members (as study 1)", rule=flags.POSITIVE)
     km: float = option(0.6, "km of test sidewalks per drive (as study 1)", rule=flags.POSITIVE)
     threads: int = option(1, "torch threads", rule=flags.at_least(1))
     monitor_root: str = option("beyond/monitor", "study 1's data/ROOT and runs/ROOT")
@@ -75,9 +76,9 @@ def members_of(seed: int, args) -> list[Path]:
     paths = [Path("runs") / args.monitor_root / name / "model.safetensors"]
     for j in range(1, args.members):
         out = Path("runs") / args.root / f"s{seed}_m{j}"
-        stages.step(train.TrainConfig(data=data, steps=args.steps, batch_size=32, eval_every=max(args.steps // 3, 1),
-                                      seed=seed + 100 * j, out=str(out), overwrite=True), out / "model.safetensors",
-                    False)
+        member = train.TrainConfig(data=data, steps=args.steps, lr=args.lr, batch_size=32, seed=seed + 100 * j,
+                                   eval_every=max(args.steps // 3, 1), out=str(out), overwrite=True)
+        stages.step(member, out / "model.safetensors", False)
         paths.append(out / "model.safetensors")
     return paths
 

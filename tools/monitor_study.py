@@ -56,6 +56,8 @@ class MonitorStudyConfig:
     random_km: float = option(1.0, "km of random-policy data per run", rule=flags.POSITIVE)
     straight_km: float = option(0.5, "km of straight-ahead data per run", rule=flags.POSITIVE)
     steps: int = option(1500, "training steps (batch 32)", rule=flags.at_least(1))
+    lr: float = option(1e-4, "train.py --lr (the paper's 1e-4; the quick run's first model: 3e-4)",
+                       rule=flags.POSITIVE)
     eval_km: float = option(0.6, "km of test sidewalks per model", rule=flags.POSITIVE)
     threads: int = option(1, "torch threads (1 on a shared 2-core machine)", rule=flags.at_least(1))
     truth_km: float = option(0.5, "km of random driving on test sidewalks, exact monitor: the truth the models are "
@@ -88,8 +90,9 @@ def run_one(setting: str, seed: int, args) -> None:
                                           out=str(out)), out, False)
         sets.append(str(out))
     model = runs / "model.safetensors"
-    stages.step(train.TrainConfig(data=sets, steps=args.steps, batch_size=32, eval_every=max(args.steps // 3, 1),
-                                  seed=seed, out=str(runs), overwrite=True), model, False)
+    stages.step(train.TrainConfig(data=sets, steps=args.steps, lr=args.lr, batch_size=32,
+                                  eval_every=max(args.steps // 3, 1), seed=seed, out=str(runs), overwrite=True),
+                model, False)
     test = TEST_SEED_BASE + stages.SEED_STRIDE * seed
     policies = [f"land={model}"] + (["straight"] if setting == "exact" else [])  # straight: once per seed
     stages.step(evaluate.EvaluateConfig(sim=True, policy=policies, km=args.eval_km,
