@@ -318,15 +318,14 @@ class Camera:
         self.ray_fog = np.minimum((self.ray * self.fog_scale).astype(np.int32), FOG_LEVELS - 1)  # per ray sample
         self.glare = _glare_template(self, style)
         self.kernel = kernel()
-        if self.kernel is not None:  # the kernel's inputs that stay fixed for this scene, kept alive here
+        if self.kernel is not None:  # the kernel's inputs that stay fixed for this scene (kept alive here)
             self.workspace = np.empty_like(self.sky)
             fixed = [ground.win[0], ground.win[1], ground.lut, self.distances, self.sky, self.neg_tan,
                      self.ob_heights, self.ob_colours, self.ray_fog]
             assert all(a.flags.c_contiguous for a in fixed) and self.ob_colours.dtype == np.uint32
             n, m = len(self.ground_dist), len(self.ray)
             assert self.first_ground_row + n == IMAGE_HEIGHT  # the ground rows reach the image's bottom
-            self.head = (ground.win[0].ctypes.data, ground.win[1].ctypes.data, WRAP, SHIFT, ground.lut.ctypes.data,
-                         self.distances.ctypes.data, n, m)
+            self.head = (WRAP, SHIFT, ground.lut.ctypes.data, self.distances.ctypes.data, n, m)
             self.tail = (self.sky.ctypes.data, IMAGE_HEIGHT, self.first_ground_row, self.neg_tan.ctypes.data,
                          CAMERA_HEIGHT, self.ob_heights.ctypes.data, self.ob_colours.ctypes.data, FOG_LEVELS,
                          self.ray_fog.ctypes.data, self.workspace.ctypes.data)
@@ -341,8 +340,8 @@ class Camera:
         # A fresh array every time: callers keep frames (the recorder buffers them for seconds).
         out = np.empty((IMAGE_HEIGHT, IMAGE_WIDTH, 3), np.uint8)
         if self.kernel is not None:
-            self.kernel.render_frame(*self.head, cos_a.ctypes.data, sin_a.ctypes.data, IMAGE_WIDTH, cx, cy,
-                                     *self.tail, out.ctypes.data)
+            self.kernel.render_frame(code.ctypes.data, obstacle.ctypes.data, *self.head, cos_a.ctypes.data,
+                                     sin_a.ctypes.data, IMAGE_WIDTH, cx, cy, *self.tail, out.ctypes.data)
         else:
             self._render_numpy(code, obstacle, cx, cy, cos_a, sin_a, out)
         if self.glare is not None:
