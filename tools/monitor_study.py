@@ -41,8 +41,9 @@ from sim2d import TEST_SEED_BASE
 from sim2d.monitor import MonitorConfig
 from tools import ranking
 
-# One habit at a time, one clear level each (both directions for the margin), around the exact monitor.
-SETTINGS = {"exact": ("exact", 0.0), "delay=2": ("delay", 2.0), "miss=0.5": ("miss", 0.5),
+# One habit at a time around the exact monitor: one clear level each (both directions for the margin),
+# and for the delay also half the horizon (H = 4 steps of 0.5 m).
+SETTINGS = {"exact": ("exact", 0.0), "delay=1": ("delay", 1.0), "delay=2": ("delay", 2.0), "miss=0.5": ("miss", 0.5),
             "false_alarms=5": ("false_alarms", 5.0), "margin=0.2": ("margin", 0.2), "margin=-0.1": ("margin", -0.1)}
 HABITS = {"delay": "reaction delay (m)", "miss": "probability of missing a failure",
           "false_alarms": "false alarms per 100 m", "margin": "margin (m): < 0 lenient, > 0 cautious"}
