@@ -4,6 +4,7 @@ Per seed, three LaND models on the same data: the exact-monitor model of study 1
 (runs/beyond/monitor/exact_sK, train.py --seed K) and two more from train.py with other seeds.
 The ensemble then drives the seed's test sidewalks (those of study 1) with the exact monitor:
 
+  single         member 0 alone (the paper's planner), no asking
   plain          the ensemble planner, no penalty, no asking; recorded (collect.py's dataset) for
                  the calibration and logged for the offline ask curve
   lambda=L       PlannerConfig.disagreement = L: the cost adds L x the members' spread
@@ -57,7 +58,8 @@ class EnsembleStudyConfig:
     members: int = option(3, "K, models in the ensemble", rule=flags.at_least(1))
     steps: int = option(1500, "training steps of the added members (as study 1)", rule=flags.at_least(1))
     lr: float = option(1e-4, "train.py --lr of the added members (as study 1)", rule=flags.POSITIVE)
-    km: float = option(0.6, "km of test sidewalks per drive (as study 1)", rule=flags.POSITIVE)
+    km: float = option(0.6, "km of test sidewalks per drive (study 1: 0.6; more for more disengagements to count)",
+                       rule=flags.POSITIVE)
     threads: int = option(1, "torch threads", rule=flags.at_least(1))
     monitor_root: str = option("beyond/monitor", "study 1's data/ROOT and runs/ROOT")
     root: str = option("beyond/ensemble", "data/ROOT, runs/ROOT, results/ROOT")
@@ -199,7 +201,7 @@ def plot(summary: dict, asks: Path, calib: Path) -> None:
 
 def table(summary: dict) -> str:
     asks = [(s, q) for s in SCORES for q in ASK_QUANTILES]
-    rows = ["| seed | single model (study 1) | ensemble | " + " | ".join(f"lambda={x:g}" for x in LAMBDAS) + " | "
+    rows = ["| seed | single model (member 0) | ensemble | " + " | ".join(f"lambda={x:g}" for x in LAMBDAS) + " | "
             + " | ".join(f"ask, {'spread' if s == 'uncertainty' else 'mean P'} > q{q}" for s, q in asks)
             + " | ECE single / ensemble / prior-moved |", "|---|" + "---:|" * (3 + len(LAMBDAS) + len(asks))]
     for seed, s in sorted(summary.items()):
@@ -235,8 +237,9 @@ def main(argv=None) -> int:
         result = {"plain": plain, "lambdas": [drive(members, seed, args, disagreement=x) for x in LAMBDAS],
                   "asks": asks, "calibration": calibration(members, recorded, prior_of(seed, members, args))}
         result["offline"] = offline_curve(plain, round(TAKEOVER_M / 0.5))
-        single = Path("results") / args.monitor_root / f"exact_s{seed}" / "results.json"
-        result["single_m"] = json.loads(single.read_text())[0]["average_m"] if single.exists() else None
+        # member 0 alone: the paper's planner on the same drive (at study 1's km its evaluate.py drive is the same)
+        result["single"] = drive(members[:1], seed, args)
+        result["single_m"] = per_disengagement(result["single"]["autonomous_m"], result["single"]["disengagements"])
         path.write_text(json.dumps(result))
     summary = {int(p.stem[1:]): json.loads(p.read_text()) for p in sorted(out.glob("s*.json"))}
     if not summary:
