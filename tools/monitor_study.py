@@ -32,7 +32,7 @@ from land import config, flags, stages
 from land.config import nested, option
 from land.data import load
 from land.ensemble import ece, window_predictions
-from land.metrics import auroc
+from land.metrics import auroc, bootstrap_average, interval
 from land.model import load as load_model
 from land.model import read_metadata
 from land.planner import PlannerConfig
@@ -155,6 +155,7 @@ def summarise(args) -> list[dict]:
             truth = json.loads(scored.read_text())
             rows.append({"setting": setting, "habit": habit, "value": value, "seed": seed, **truth,
                          "land_m": land["average_m"], "land_disengagements": land["disengagements"],
+                         "land_trajectories": land["trajectories_list"],
                          "land_km": land["distance_m"] / 1000, "land_reasons": land["reasons"],
                          "straight_m": straight["average_m"] if straight else None,
                          "holdout_auroc": metrics.get("holdout_auroc"),
@@ -167,23 +168,39 @@ def mean(rows: list[dict], key: str) -> float:
     return statistics.mean(values) if values else float("nan")
 
 
+def against_exact(mine: list[dict], exact: list[dict]) -> str:
+    """The setting's mean over seeds of metres per disengagement divided by the exact monitor's, with
+    its 95% interval: reproduce.py's bootstrap over seeds and trajectories, paired (the same seeds drawn
+    for both in each replicate), on the seeds both have."""
+    seeds = sorted({r["seed"] for r in mine} & {r["seed"] for r in exact})
+    if not seeds:
+        return ""
+    of = lambda rows: [next(r["land_trajectories"] for r in rows if r["seed"] == k) for k in seeds]
+    ratio = bootstrap_average(of(mine), seed=1) / bootstrap_average(of(exact), seed=1)
+    lo, hi = interval(ratio)
+    return f"{mean(mine, 'land_m') / mean([r for r in exact if r['seed'] in seeds], 'land_m'):.2f} ({lo:.2f}-{hi:.2f})"
+
+
 def table(rows: list[dict]) -> str:
-    out = ["| setting | LaND m per disengagement, per seed (exact monitor at test) | mean | labels per km in the data "
-           "| holdout AUROC (the monitor's labels) | AUROC against the truth | within-state AUROC | pick fails |",
-           "|---|---|---:|---:|---:|---:|---:|---:|"]
+    out = ["| setting | LaND m per disengagement, per seed (exact monitor at test) | mean | mean / exact's (95%) "
+           "| labels per km in the data | holdout AUROC (the monitor's labels) | AUROC against the truth "
+           "| within-state AUROC | pick fails |",
+           "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    exact = [r for r in rows if r["setting"] == "exact"]
     for setting in SETTINGS:
         mine = [r for r in rows if r["setting"] == setting]
         if not mine:
             continue
         per_km = statistics.mean(r["labels"]["disengagements"] / r["labels"]["km"] for r in mine)
         metres = ", ".join(f"{r['land_m']:.1f}" if r["land_m"] is not None else "none" for r in mine)
-        out.append(f"| {setting} | {metres} | {mean(mine, 'land_m'):.1f} | "
+        ratio = against_exact(mine, exact) if setting != "exact" else ""
+        out.append(f"| {setting} | {metres} | {mean(mine, 'land_m'):.1f} | {ratio} | "
                    f"{per_km:.0f} | {mean(mine, 'holdout_auroc'):.3f} | {mean(mine, 'truth_auroc'):.3f} | "
                    f"{mean(mine, 'within_state_auroc'):.3f} | {mean(mine, 'pick_fails'):.3f} |")
     straight = [r["straight_m"] for r in rows if r["straight_m"] is not None]
     if straight:
         out.append(f"| straight ahead (no learning) | {', '.join(f'{m:.1f}' for m in straight)} | "
-                   f"{statistics.mean(straight):.1f} | | | | | |")
+                   f"{statistics.mean(straight):.1f} | | | | | | |")
     return "\n".join(out) + "\n"
 
 
