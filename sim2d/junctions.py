@@ -120,11 +120,11 @@ class JunctionGround(render.GroundMap):
 
 
 class JunctionEnv(SidewalkEnv):
-    """SidewalkEnv on junction scenes, keeping the route (module docstring); `outcomes` lists every
+    """SidewalkEnv on junction scenes, keeping the route (module docstring); `junctions_taken` lists every
     junction's (command, what it took) since reset()."""
 
     def reset(self, *, seed=None, options=None):
-        self.outcomes: list[tuple[str, str]] = []
+        self.junctions_taken: list[tuple[str, str]] = []
         return super().reset(seed=seed, options=options)
 
     def load_scene(self, scene: S.Scene) -> None:
@@ -199,7 +199,7 @@ class JunctionEnv(SidewalkEnv):
             self.place(saved[:2], saved[2])
 
     def _passed(self, j: Junction, took: str) -> None:
-        self.outcomes.append((j.command, took))
+        self.junctions_taken.append((j.command, took))
         self.next_junction += 1
         junctions = self.scene.junctions
         while self.next_junction < len(junctions) and junctions[self.next_junction].index <= self.path_index:

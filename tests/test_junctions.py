@@ -75,9 +75,9 @@ def test_the_route_is_decided_at_every_junction_and_a_left_turn_is_put_back(arm)
             break
         if info.get("junction", (None, None))[1] == "left":
             puts_back += np.hypot(*(env.pose[:2] - before[:2])) > 1.0  # moved back onto the main sidewalk
-    took = [t for _, t in env.outcomes]
-    assert len(env.outcomes) == len(scene.junctions) and took == [arm] * len(took)
-    assert [c for c, _ in env.outcomes] == [j.command for j in scene.junctions]
+    took = [t for _, t in env.junctions_taken]
+    assert len(env.junctions_taken) == len(scene.junctions) and took == [arm] * len(took)
+    assert [c for c, _ in env.junctions_taken] == [j.command for j in scene.junctions]
     assert puts_back == (len(took) if arm == "left" else 0)
     assert sum(c is not None for c in cues) >= len(scene.junctions) * (CUE_M + DECIDE_M) / 0.5
 
@@ -91,3 +91,19 @@ def test_the_study_drives_junction_scenes_and_counts_the_route(small_checkpoint)
     assert result["metres"] == pytest.approx(120.0)
     assert result["junctions"] >= 1 and 0 <= result["success"] <= 1
     assert all(took in ("left", "straight", "disengaged", "skipped") for _, took in result["outcomes"])
+
+
+def test_the_left_probe_scores_turns_at_every_left_cue_against_the_truth(small_checkpoint):
+    from land.model import load
+    from tools import junction_study
+
+    model = load(small_checkpoint, "land")[0]
+    scene = SEED + 1  # its first junction, 17 m in, is a left command
+    assert generate(scene).junctions[0].command == "left"
+    result = junction_study.probe(model, scene, 0.04, PlannerConfig(num_samples=64))
+    assert result["cue_steps"] >= 1
+    assert result["turns"] == list(junction_study.PROBE_TURNS)
+    for share, when_safe, when_failing in zip(result["truly_safe"], result["p_when_safe"], result["p_when_failing"]):
+        assert 0 <= share <= 1
+        assert (when_safe is None) == (share == 0) and (when_failing is None) == (share == 1)
+        assert all(0 <= p <= 1 for p in (when_safe, when_failing) if p is not None)

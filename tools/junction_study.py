@@ -20,6 +20,7 @@ import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from land import config, flags, stages
@@ -31,6 +32,7 @@ from land.sim import SimRobot
 from sim2d.junctions import JunctionEnv
 
 ALPHAS = (0.0, 0.3, 1.0, 3.0, 10.0)
+PROBE_TURNS = (0.0, 0.2, 0.4, 0.5)  # rad per 0.5 m step, held for the horizon (--probe)
 
 
 class GoalCue:
@@ -47,6 +49,47 @@ class GoalCue:
         return self.planner(obs)
 
 
+class LeftProbe:
+    """Wraps a policy; at every step where the route says "left", scores PROBE_TURNS held for the
+    horizon: the model's P(disengaged within H) and the simulator's truth (SidewalkEnv.outcomes)."""
+
+    def __init__(self, policy, model, env: JunctionEnv):
+        self.policy, self.model, self.env, self.reset = policy, model, env, policy.reset
+        self.rows = []  # per cue step: (P per sequence, truth per sequence)
+
+    @torch.inference_mode()
+    def __call__(self, obs) -> float:
+        if self.env.route_cue() == "left":
+            h = self.model.config.horizon
+            actions = torch.tensor(PROBE_TURNS, dtype=torch.float32)[:, None].expand(-1, h).contiguous()
+            h0, c0 = self.model.initial_state(torch.from_numpy(np.ascontiguousarray(obs.image))[None])
+            prob = torch.sigmoid(self.model.rollout(h0, c0, actions)[:, -1]).tolist()
+            self.rows.append((prob, self.env.outcomes(actions.numpy())[:, -1].tolist()))
+        return self.policy(obs)
+
+
+def rounded(values: list) -> list:
+    return [v if v is None else round(v, 2) for v in values]
+
+
+def probe(model, scene: int, km: float, planner: PlannerConfig) -> dict:
+    """Alpha = 0 (the robot drives on straight): at each left-cue step, is turning left truly safe
+    within H, and what does the model say?"""
+    robot = SimRobot(seed=scene)
+    robot.env = JunctionEnv()
+    policy = LeftProbe(GoalCue(Planner(model, replace(planner, seed=scene)), robot.env, 0.0, {}), model, robot.env)
+    log, status = run(robot, policy, km * 1000, None, f"left probe from {scene}")
+    if status:
+        raise SystemExit(f"the drive stopped (status {status})")
+    prob = np.array([p for p, _ in policy.rows], float).reshape(-1, len(PROBE_TURNS))
+    safe = ~np.array([t for _, t in policy.rows], bool).reshape(-1, len(PROBE_TURNS))
+    mean_of = lambda x: float(x.mean()) if len(x) else None
+    return {"scene": scene, "cue_steps": len(prob), "turns": list(PROBE_TURNS),
+            "truly_safe": [mean_of(safe[:, k]) for k in range(len(PROBE_TURNS))],
+            "p_when_safe": [mean_of(prob[safe[:, k], k]) for k in range(len(PROBE_TURNS))],
+            "p_when_failing": [mean_of(prob[~safe[:, k], k]) for k in range(len(PROBE_TURNS))]}
+
+
 @dataclass
 class JunctionStudyConfig:
     seeds: list[int] = option([0, 1, 2], "study 1's exact-monitor seeds")
@@ -60,6 +103,8 @@ class JunctionStudyConfig:
     out: str = option("results/beyond/junctions", "results directory")
     figure: str = option("docs/img/junctions.png", "the figure")
     plot: bool = option(False, "only summarise what exists")
+    probe: bool = option(False, "also drive once at alpha 0 and, at every left-cue step, score constant turns: the "
+                                "model's P(disengaged within H) against the truth (probe.json)")
     planner: PlannerConfig = nested(PlannerConfig, "the planner (alpha and goal are set per drive)",
                                     default=PlannerConfig(num_samples=1024))
 
@@ -78,7 +123,7 @@ def drive(model, scene: int, alpha: float, goal_left: float, km: float, planner:
                       km * 1000, None, f"junctions from {scene}, alpha={alpha:g}")
     if status:
         raise SystemExit(f"the drive stopped (status {status})")
-    outcomes = robot.env.outcomes
+    outcomes = robot.env.junctions_taken
     trials = [(c, t) for c, t in outcomes if t != "skipped"]
     by = {c: [t == c for cc, t in trials if cc == c] for c in ("left", "straight")}
     return {"alpha": alpha, "scene": scene, "metres": log.metres, "disengagements": log.disengagements,
@@ -147,6 +192,17 @@ def main(argv=None) -> int:
                     scene = args.first_scene + stages.SEED_STRIDE * seed
                     result = drive(model, scene, alpha, args.goal_left, args.km, args.planner)
                     path.write_text(json.dumps({"seed": seed, **result}))
+            if args.probe and not (out / f"probe_s{seed}.json").exists():
+                scene = args.first_scene + stages.SEED_STRIDE * seed
+                (out / f"probe_s{seed}.json").write_text(json.dumps({"seed": seed, **probe(model, scene, args.km,
+                                                                                            args.planner)}))
+    for p in sorted(out.glob("probe_s*.json")):
+        r = json.loads(p.read_text())
+        print(f"seed {r['seed']}, {r['cue_steps']} left-cue steps; turn held for H: share truly safe, the model's "
+              "mean P when safe / when failing: " + "; ".join(
+                  f"{t:g}: {s}, {ps} / {pf}"
+                  for t, s, ps, pf in zip(r["turns"], *(rounded(r[k]) for k in ("truly_safe", "p_when_safe",
+                                                                                  "p_when_failing")))))
     rows = [json.loads(p.read_text()) for p in sorted(out.glob("s*_alpha*.json"))]
     if not rows:
         print("error: no finished drive to summarise", file=sys.stderr)
