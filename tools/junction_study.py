@@ -11,7 +11,12 @@ The models are study 1's exact-monitor models (one per seed), each on its own sc
     python tools/junction_study.py --seeds 0 1 2
     python tools/junction_study.py --plot
 
-Writes results/beyond/junctions/ (SEED_ALPHA.json, summary.json, table.md) and docs/img/junctions.png.
+With --probe, also a drive at alpha = 0 per seed that, at every step of a left cue, scores turns held
+for the horizon: the model's P(disengaged within H) against the simulator's truth (why the robot does
+or does not turn in).
+
+Writes results/beyond/junctions/ (sK_alphaA.json, probe_sK.json, summary.json, table.md) and
+docs/img/junctions.png.
 """
 
 import json
@@ -104,7 +109,7 @@ class JunctionStudyConfig:
     figure: str = option("docs/img/junctions.png", "the figure")
     plot: bool = option(False, "only summarise what exists")
     probe: bool = option(False, "also drive once at alpha 0 and, at every left-cue step, score constant turns: the "
-                                "model's P(disengaged within H) against the truth (probe.json)")
+                                "model's P(disengaged within H) against the truth (probe_sK.json)")
     planner: PlannerConfig = nested(PlannerConfig, "the planner (alpha and goal are set per drive)",
                                     default=PlannerConfig(num_samples=1024))
 
