@@ -237,7 +237,7 @@ def main(argv=None) -> int:
         result = {"plain": plain, "lambdas": [drive(members, seed, args, disagreement=x) for x in LAMBDAS],
                   "asks": asks, "calibration": calibration(members, recorded, prior_of(seed, members, args))}
         result["offline"] = offline_curve(plain, round(TAKEOVER_M / 0.5))
-        # member 0 alone: the paper's planner on the same drive (at study 1's km its evaluate.py drive is the same)
+        # member 0 alone, the paper's planner, on the ensemble's drive: study 1's figure is for its own 0.6 km
         result["single"] = drive(members[:1], seed, args)
         result["single_m"] = per_disengagement(result["single"]["autonomous_m"], result["single"]["disengagements"])
         path.write_text(json.dumps(result))

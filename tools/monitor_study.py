@@ -178,7 +178,8 @@ def against_exact(mine: list[dict], exact: list[dict]) -> str:
     of = lambda rows: [next(r["land_trajectories"] for r in rows if r["seed"] == k) for k in seeds]
     ratio = bootstrap_average(of(mine), seed=1) / bootstrap_average(of(exact), seed=1)
     lo, hi = interval(ratio)
-    return f"{mean(mine, 'land_m') / mean([r for r in exact if r['seed'] in seeds], 'land_m'):.2f} ({lo:.2f}-{hi:.2f})"
+    shared = lambda rows: [r for r in rows if r["seed"] in seeds]
+    return f"{mean(shared(mine), 'land_m') / mean(shared(exact), 'land_m'):.2f} ({lo:.2f}-{hi:.2f})"
 
 
 def table(rows: list[dict]) -> str:
