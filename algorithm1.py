@@ -49,8 +49,9 @@ class Scale:
 
 PAPER = Scale(random_km=6.0, straight_km=3.0, noisy_km=0.0, land_km=8.4, steps=6000, retrain_steps=3000, batch_size=64,
               eval_km=2.3, num_samples=8192)  # 17.4 km of data, as the paper's dataset
-QUICK = Scale(random_km=10.0, straight_km=1.0, noisy_km=0.0, land_km=0.3, steps=4000, retrain_steps=500,
-              batch_size=32, eval_km=0.6, num_samples=1024, lr=3e-4, random_parts=2)  # docs/quick_experiments.md
+QUICK = Scale(random_km=10.0, straight_km=1.0, noisy_km=0.0, land_km=0.3, steps=2500, retrain_steps=500,
+              batch_size=32, eval_km=0.6, num_samples=1024, lr=5e-4, retrain_lr=3e-5, random_parts=2,
+              encoder="patch_cnn")  # docs/quick_experiments.md: under 5 minutes on 2 cores
 
 
 def bootstrap_chains(s: Scale, data: Path, seed: int) -> list[list[tuple]]:

@@ -156,6 +156,27 @@ def test_a_damaged_dataset_is_refused_in_one_line_and_left_as_it_is(base, tmp_pa
     assert {p: p.stat().st_mtime_ns for p in root.rglob("*")} == before
 
 
+def test_a_dataset_loaded_again_is_not_decoded_again_unless_it_changed(base, tmp_path, monkeypatch):
+    """load() keeps this process's decoding of an unchanged dataset; a commit or damage since is read."""
+    from land.data import loader
+
+    root = tmp_path / "ds"
+    shutil.copytree(base, root)
+    decoded = []
+    columns = loader._columns
+    monkeypatch.setattr(loader, "_columns", lambda *a: (decoded.append(a[0]), columns(*a))[1])
+    first, again = load([root]), load([root])
+    assert decoded == [root] and np.array_equal(first.image, again.image) and np.array_equal(first.turn, again.turn)
+    again.image[:] = 0  # a caller's frames are its own copy, not the cache's
+    assert np.array_equal(load([root]).image, first.image) and len(decoded) == 1
+    assert collect.main(["--sim", "--policy", "straight", "--km", "0.05", "--out", str(root), "--resume"]) == 0
+    assert len(load([root])) == 2 * len(first) and len(decoded) == 2  # a new commit is read
+    data = sorted((root / "data").glob("*/*.parquet"))[0]
+    data.write_bytes(data.read_bytes()[:data.stat().st_size // 2])
+    with pytest.raises(DatasetError, match="damaged"):  # and so is damage
+        load([root])
+
+
 def test_a_reader_leaves_a_killed_writers_staging_copy_to_the_next_writer(base, tmp_path):
     root = tmp_path / "ds"
     shutil.copytree(base, root)

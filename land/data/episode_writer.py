@@ -29,7 +29,9 @@ from lerobot.datasets.utils import get_file_size_in_mb, update_chunk_file_indice
 
 from . import image_stats
 
-PNG_LEVEL = 6  # zlib level of lerobot's image PNGs (compress_level 6 for "image" features)
+# zlib level of the PNGs. lerobot writes "image" features at 6; 1 encodes these frames 2.1x faster
+# (1.2 ms a frame against 2.6 on an AMD EPYC) for files 20% larger, and decodes to the same pixels.
+PNG_LEVEL = 1
 
 
 def png(image: np.ndarray) -> bytes:

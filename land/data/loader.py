@@ -97,14 +97,56 @@ def _columns(root: Path, images: bool) -> dict:
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
+def _memory_bytes() -> int:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return 8 << 30
+
+
+CACHE_BYTES = min(4 << 30, _memory_bytes() // 8)  # decoded images kept for the next load() in this process
+_cache: dict[tuple, tuple[tuple, dict]] = {}  # (path, images) -> (stamp, columns), oldest first
+
+
+def _stamp(root: Path) -> tuple:
+    """Every file of a dataset with its size, mtime and inode: any commit, rewrite or damage since
+    changes it."""
+    stats = []
+    for dirpath, _, names in os.walk(root):
+        for name in names:
+            st = os.stat(os.path.join(dirpath, name))
+            stats.append((os.path.relpath(os.path.join(dirpath, name), root), st.st_size, st.st_mtime_ns, st.st_ino))
+    return tuple(sorted(stats))
+
+
+def _cached_columns(root: Path, images: bool) -> dict:
+    """_columns, reusing this process's last decoding of the same unchanged dataset: algorithm1.py
+    and reproduce.py retrain on the data the first training decoded (22,000 frames take 12 s)."""
+    key = (str(root.resolve()), images)
+    with reading(root):  # no commit between the stamp and the read
+        stamp = _stamp(root)
+        if key in _cache and _cache[key][0] == stamp:
+            _cache[key] = _cache.pop(key)  # the most recently used goes last
+            return _cache[key][1]
+        columns = _columns(root, images)
+    _cache.pop(key, None)
+    _cache[key] = (stamp, columns)
+    while sum(c["image"].nbytes for _, c in _cache.values()) > CACHE_BYTES and len(_cache) > 1:
+        _cache.pop(next(iter(_cache)))
+    if columns["image"].nbytes > CACHE_BYTES:
+        _cache.pop(key)
+    return columns
+
+
 def load(roots, images: bool = True) -> Frames:
-    """Load datasets in our format into memory (PNG decoded once, in parallel)."""
+    """Load datasets in our format into memory (PNG decoded once, in parallel; a dataset unchanged
+    since this process last loaded it is not decoded again)."""
     quiet_datasets()
     parts, offset = [], 0
     for k, root in enumerate([Path(r) for r in roots]):
         if not root.exists():
             raise DatasetError(f"{root} does not exist")
-        c = _columns(root, images)
+        c = dict(_cached_columns(root, images))
         episode = c.pop("episode") + offset
         parts.append(Frames(**c, episode=episode, stretch=episode, source=np.full(len(episode), k)))
         offset = int(episode.max()) + 1

@@ -1,0 +1,75 @@
+"""An ablation table from evaluate.py results: one row a recipe, one results directory a seed.
+
+    python tools/compare_runs.py --row "defaults=results/quick_v5_s{K}" "retrain at 1e-4=results/quick_p2500_s{K}" \
+        --seeds 0 1 2 --policy "land (land_round1)"
+
+Each row's {K} is filled with every seed. For each row it prints the policy's metres per
+disengagement per seed (disengagements in brackets), the mean over seeds with its 95% interval,
+its ratio to straight ahead on the same sidewalks (worst seed, and the mean's interval) and to the
+first row. The intervals are land.metrics' bootstrap over seeds and trajectories, paired: every
+row draws the same seeds in each replicate.
+"""
+
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from land import config
+from land.config import option
+from land.metrics import bootstrap_average, interval
+
+
+@dataclass
+class CompareConfig:
+    row: list[str] = option([], "NAME=DIR, DIR holding {K} for the seed (its results.json); the first row is "
+                                "the reference", metavar="NAME=DIR")
+    seeds: list[int] = option([0, 1, 2], "the seeds K")
+    policy: str = option("land (land_round1)", "the row of results.json to compare (its 'policy' field)")
+    baseline: str = option("straight", "the policy each row is divided by, from the same results.json")
+
+    def validate(self) -> None:
+        if not self.row or any("=" not in r for r in self.row):
+            raise ValueError("give at least one --row NAME=DIR")
+
+
+def trajectories(path: Path, policy: str) -> list[dict]:
+    rows = {r["policy"]: r for r in json.loads((path / "results.json").read_text())}
+    if policy not in rows:
+        raise ValueError(f"{path}/results.json has no policy '{policy}' (it has: {', '.join(rows)})")
+    return rows[policy]["trajectories_list"]
+
+
+def average(runs: list[dict]) -> float:
+    return sum(t["metres"] for t in runs) / max(sum(t["disengaged"] for t in runs), 1)
+
+
+def main(argv=None) -> int:
+    args = config.parse(CompareConfig, argv, __doc__)
+    rows = [r.split("=", 1) for r in args.row]
+    try:
+        runs = {name: [trajectories(Path(d.format(K=k)), args.policy) for k in args.seeds] for name, d in rows}
+        base = {name: [trajectories(Path(d.format(K=k)), args.baseline) for k in args.seeds] for name, d in rows}
+    except (OSError, ValueError) as e:
+        print(f"compare_runs.py: error: {e}", file=sys.stderr)
+        return 2
+    reps = {name: bootstrap_average(r) for name, r in runs.items()}  # paired: the same seeds drawn
+    reference = rows[0][0]
+    print(f"| row | {' | '.join(f'seed {k}' for k in args.seeds)} | mean (95%) | / {args.baseline}: worst seed, "
+          f"mean (95%) | / {reference} (95%) |")
+    print("|---|" + "---:|" * (len(args.seeds) + 3))
+    for name, r in runs.items():
+        per_seed = [average(t) for t in r]
+        ratios = [a / average(b) for a, b in zip(per_seed, base[name])]
+        base_reps = bootstrap_average(base[name])
+        lo, hi = interval(reps[name])
+        rlo, rhi = interval(reps[name] / base_reps)
+        ref = "" if name == reference else "%.2f-%.2fx" % interval(reps[name] / reps[reference])
+        print(f"| {name} | " + " | ".join(f"{a:.1f} ({sum(x['disengaged'] for x in t)})" for a, t in zip(per_seed, r))
+              + f" | {sum(per_seed) / len(per_seed):.1f} ({lo:.1f}-{hi:.1f}) | {min(ratios):.2f}x, "
+              f"{sum(per_seed) / sum(average(b) for b in base[name]):.2f}x ({rlo:.2f}-{rhi:.2f}x) | {ref} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
