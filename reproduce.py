@@ -32,6 +32,7 @@ import collect
 import evaluate
 import train
 from land import config, flags, report
+from land import model as M
 from land.config import option
 from land.metrics import bootstrap_average, interval
 from land.planner import PlannerConfig
@@ -56,6 +57,7 @@ class Scale:
     table1_km: float
     table2_km: float
     num_samples: int  # planner samples N
+    encoder: str = "small_cnn"  # train.py --encoder of every method's image encoder (Kendall et al.'s VAE's too)
 
 
 PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7},
@@ -75,6 +77,7 @@ def train_config(method: str, data: list[str], out: Path, s: Scale, seed: int, i
     steps = steps or s.steps[method]
     return train.TrainConfig(method=method, data=data, steps=steps, batch_size=s.batch_size,
                              eval_every=max(steps // 4, 1), seed=seed, out=str(out),
+                             encoder=s.encoder,
                              overwrite=True,  # step() runs a stage only to redo it
                              **({"rl_steps": s.rl_steps} if method == "kendall" else {}),
                              init=str(init) if init is not None else None)
@@ -194,6 +197,8 @@ class ReproduceConfig:
     fresh: bool = option(False, "redo every stage, even where its output exists")
     seeds: int | None = option(None, "training seeds (default: the scale's, 3 at the paper's)",
                                rule=flags.at_least(1))
+    encoder: str | None = option(None, "every method's image encoder (train.py --encoder; default small_cnn); "
+                                       "the default NAME gains its name", choices=M.ENCODERS)
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     root: str = option(".", "directory under which data/, runs/, results/ are written")
     jobs: int = option(1, "worker processes for independent stages, each with cores / N torch threads (1: every "
@@ -217,7 +222,10 @@ def main(argv=None) -> int:
     s = SCALES[which]
     if args.seeds is not None:
         s = replace(s, seeds=args.seeds)
-    name = args.name or {"paper": "repro", "quick": "repro_quick", "tiny": "repro_tiny"}[which]
+    if args.encoder is not None:
+        s = replace(s, encoder=args.encoder)
+    name = args.name or {"paper": "repro", "quick": "repro_quick", "tiny": "repro_tiny"}[which] + (
+        f"_{args.encoder}" if args.encoder else "")  # another encoder's data and models, not these
     root = Path(args.root)
     data, runs, out = root / "data" / name, root / "runs" / name, root / "results" / name
     start, times = time.monotonic(), {}

@@ -137,3 +137,17 @@ def test_algorithm1_seed_and_set_move_the_scenes_and_change_the_scale(tmp_path, 
         with pytest.raises(SystemExit) as e:
             algorithm1.main(["--quick", *bad])
         assert e.value.code == 2
+
+
+def test_reproduce_encoder_reaches_every_methods_training_and_its_own_name(tmp_path, monkeypatch):
+    seen = []
+    fake_stages(monkeypatch, seen)
+    with pytest.raises(OSError):  # the fake evaluations write no results.json: every training ran before
+        reproduce.main(["--tiny", "--encoder", "patch_cnn", "--root", str(tmp_path), "--seeds", "1"])
+    trained = [args for script, args in seen if script == "train"]
+    assert {args.method for args in trained} == {"land", "bc", "kendall"}
+    assert {args.encoder for args in trained} == {"patch_cnn"}
+    assert all("repro_tiny_patch_cnn" in args.out for args in trained)
+    with pytest.raises(SystemExit) as e:
+        reproduce.main(["--tiny", "--encoder", "resnet"])
+    assert e.value.code == 2

@@ -354,11 +354,15 @@ class Recorder:
     def _join(self) -> None:
         if self.failed is not None:
             raise self.failed
-        # Wait on an Event, not Thread.join(): a KeyboardInterrupt inside join() can leave the thread
-        # marked finished while it still runs (CPython gh-90882), and a second writer would start.
+        # Poll the Event's flag, not Thread.join() (a KeyboardInterrupt inside join() can leave the
+        # thread marked finished while it still runs, CPython gh-90882, and a second writer would
+        # start) and not Event.wait(): a KeyboardInterrupt that lands just after wait() took the
+        # Event's lock leaves that lock held, and the next wait() and the writer's set() block on it
+        # for ever (seen: a Ctrl-C during a commit hung the final save). is_set() and sleep() take no
+        # lock.
         if self._worker is not None:
-            while not self._done.wait(0.1):
-                pass
+            while not self._done.is_set():
+                time.sleep(0.02)
             self._worker = None
         if self._error is not None:
             lost = self._in_flight + self.buffered
