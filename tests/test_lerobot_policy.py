@@ -2,60 +2,58 @@
 few steps with lerobot's own classes on a dataset that collect.py made, then evaluate.py and collect.py."""
 
 import json
+import math
 
 import pytest
 import torch
 
 import collect
 import evaluate
+from land import baselines
 from land.data import load
 from land.lerobot_policy import LeRobotPolicy
 from land.model import CheckpointError
 from land.sim import SimRobot
-
-CHUNK = 4  # ACT plans 4 steps (2 m) at a time
+from tools import train_act
 
 
 @pytest.fixture(scope="module")
-def tiny_act(tmp_path_factory):
-    """An ACT with small dims (ResNet-18 without ImageNet weights: offline), 3 steps on 0.05 km of data."""
-    from lerobot.configs.types import FeatureType
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-    from lerobot.datasets.utils import dataset_to_policy_features
-    from lerobot.policies.act.configuration_act import ACTConfig
-    from lerobot.policies.act.modeling_act import ACTPolicy
-    from lerobot.policies.factory import make_pre_post_processors
-
-    tmp = tmp_path_factory.mktemp("act")
-    data = tmp / "random"
+def tiny_data(tmp_path_factory):
+    data = tmp_path_factory.mktemp("act") / "random"
     assert collect.main(["--sim", "--policy", "random", "--km", "0.05", "--out", str(data)]) == 0
-    ds = LeRobotDataset("local/random", root=data, delta_timestamps={"action": [i / 2 for i in range(CHUNK)]})
-    features = dataset_to_policy_features(ds.meta.features)
-    config = ACTConfig(
-        input_features={k: f for k, f in features.items() if k in ("observation.image", "observation.state")},
-        output_features={k: f for k, f in features.items() if f.type is FeatureType.ACTION},
-        chunk_size=CHUNK, n_action_steps=CHUNK, dim_model=32, n_heads=2, dim_feedforward=64, n_encoder_layers=1,
-        n_decoder_layers=1, use_vae=False, pretrained_backbone_weights=None, device="cpu")
-    torch.manual_seed(0)
-    policy = ACTPolicy(config)
-    preprocessor, postprocessor = make_pre_post_processors(config, dataset_stats=ds.meta.stats)
-    optimizer = torch.optim.AdamW(policy.parameters(), lr=1e-4)
-    loader = torch.utils.data.DataLoader(ds, batch_size=4, shuffle=True)
-    losses = []
-    for _, batch in zip(range(3), loader):
-        # lerobot 0.4.4's ACT takes a device from batch["observation.state"] even when it reads no state,
-        # and our datasets have none (land/data/schema.py): a placeholder, never read
-        batch.setdefault("observation.state", torch.zeros(len(batch["action"]), 0))
-        loss, _ = policy.forward(preprocessor(batch))
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-        losses.append(loss.item())
-    assert all(map(torch.isfinite, torch.tensor(losses)))
-    out = tmp / "act" / "pretrained_model"
-    for part in (policy, preprocessor, postprocessor):
-        part.save_pretrained(out)
+    return data
+
+
+@pytest.fixture(scope="module")
+def tiny_act(tiny_data):
+    """An ACT with small dims (ResNet-18 without ImageNet weights: offline), 3 steps on 0.05 km of data,
+    by tools/train_act.py: lerobot's own classes and processors."""
+    out = tiny_data.parent / "act"
+    assert train_act.main(["--data", str(tiny_data), "--out", str(out), "--steps", "3", "--batch-size", "4",
+                           "--dim-model", "32", "--layers", "1", "--no-vae", "--log-every", "1"]) == 0
+    log = json.loads((out / "train_log.json").read_text())["log"]
+    assert len(log) == 3 and all(math.isfinite(r["loss"]) for r in log)
     return out
+
+
+def test_act_imitates_behavioural_clonings_frames_and_leaves_out_actions_near_a_disengagement(tiny_data):
+    frames = train_act.Imitation([str(tiny_data)])
+    loaded = load([tiny_data], images=False)
+    keep = baselines.bc_keep(loaded)
+    assert len(frames) == keep.sum() > 0
+    margin_pads = 0
+    for i, j in enumerate(frames.frames):
+        item = frames[i]
+        assert item["action"].shape == (train_act.CHUNK, 2)
+        for k in range(train_act.CHUNK):
+            in_stretch = j + k < len(loaded) and loaded.stretch[j + k] == loaded.stretch[j]
+            if in_stretch:  # a heading change that was driven: imitated unless within 2 m of the disengagement
+                assert bool(item["action_is_pad"][k]) == (not keep[j + k])
+                assert abs(item["action"][k, 0] - loaded.turn[j + k]) < 1e-6
+                margin_pads += not keep[j + k]
+            else:
+                assert item["action_is_pad"][k]
+    assert margin_pads > 0  # random driving's stretches are short: some chunks reach the margin
 
 
 def test_evaluate_drives_the_test_sidewalks_with_a_lerobot_policy(tiny_act, tmp_path):
@@ -134,7 +132,6 @@ def test_lerobots_make_env_builds_the_sidewalk_from_its_env_config():
     import numpy as np
     from lerobot.envs.configs import EnvConfig
     from lerobot.envs.factory import make_env
-
     from lerobot_robot_land_jackal import LandSidewalkEnv
 
     assert EnvConfig.get_choice_class("land_sidewalk") is LandSidewalkEnv

@@ -43,7 +43,7 @@ class LandJackal(Robot):
         fisheye = Fisheye.from_json(config.calibration) if config.calibration else None
         self.jackal = Jackal(config.port, camera=config.camera, speed=config.speed, fisheye=fisheye,
                              stall_timeout_s=config.stall_timeout_s)
-        self.cameras = {"front": config.camera}  # lerobot-record counts them; the driver opens it (land/jackal/camera.py)
+        self.cameras = {"front": config.camera}  # lerobot-record counts them; the driver opens it
 
     @property
     def observation_features(self) -> dict:
