@@ -46,6 +46,8 @@ class TrainACTConfig:
     use_vae: bool = option(True, "leave out ACT's CVAE objective (on by default, as in ACT)", flag="--no-vae")
     seed: int = option(0, "torch's seed: the initial weights and the batches")
     log_every: int = option(100, "steps between loss records", rule=flags.at_least(1))
+    save_every: int = option(500, "steps between saves of the policy so far (OUT is always the latest)",
+                             rule=flags.at_least(1))
     overwrite: bool = option(False, "replace an existing OUT")
 
     def validate(self) -> None:
@@ -131,16 +133,20 @@ def train(cfg: TrainACTConfig) -> Path:
                         "samples_per_s": step * cfg.batch_size / (time.monotonic() - start)})
             bar.set_postfix(loss=f"{log[-1]['loss']:.3f}")
             running = []
-    if not all(np.isfinite(r["loss"]) for r in log):
-        raise RuntimeError(f"ACT's loss diverged: {log[-1]}")
-    out = Path(cfg.out)
-    for part in (policy, preprocessor, postprocessor):
-        part.save_pretrained(out)
-    (out / "train_log.json").write_text(json.dumps({"config": asdict(cfg), "frames": len(frames), "log": log},
-                                                   indent=1))
-    print(f"wrote {out}: {cfg.steps} steps on {len(frames)} frames, final loss {log[-1]['loss']:.3f}, "
+        if step % cfg.save_every == 0 or step == cfg.steps:
+            save(cfg, (policy, preprocessor, postprocessor), {"frames": len(frames), "steps_done": step, "log": log})
+    print(f"wrote {cfg.out}: {cfg.steps} steps on {len(frames)} frames, final loss {log[-1]['loss']:.3f}, "
           f"{log[-1]['samples_per_s']:.0f} samples/s")
-    return out
+    return Path(cfg.out)
+
+
+def save(cfg: TrainACTConfig, parts, record: dict) -> None:
+    if not all(np.isfinite(r["loss"]) for r in record["log"]):
+        raise RuntimeError(f"ACT's loss diverged: {record['log'][-1]}")
+    out = Path(cfg.out)
+    for part in parts:
+        part.save_pretrained(out)
+    (out / "train_log.json").write_text(json.dumps({"config": asdict(cfg), **record}, indent=1))
 
 
 def main(argv=None) -> int:
