@@ -57,7 +57,7 @@ class Scale:
     table1_km: float
     table2_km: float
     num_samples: int  # planner samples N
-    encoder: str = "small_cnn"  # train.py --encoder of every method's image encoder (Kendall et al.'s VAE's too)
+    encoder: str = "patch_cnn"  # train.py --encoder of every method's image encoder (Kendall et al.'s VAE's too)
 
 
 PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7},
@@ -197,7 +197,7 @@ class ReproduceConfig:
     fresh: bool = option(False, "redo every stage, even where its output exists")
     seeds: int | None = option(None, "training seeds (default: the scale's, 3 at the paper's)",
                                rule=flags.at_least(1))
-    encoder: str | None = option(None, "every method's image encoder (train.py --encoder; default small_cnn); "
+    encoder: str | None = option(None, "every method's image encoder (train.py --encoder; default patch_cnn); "
                                        "the default NAME gains its name", choices=M.ENCODERS)
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     root: str = option(".", "directory under which data/, runs/, results/ are written")
