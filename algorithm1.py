@@ -44,7 +44,7 @@ class Scale:
     lr: float = 1e-4  # train.py --lr of the first model (paper: 1e-4)
     retrain_lr: float = 1e-4  # and of each retraining
     random_parts: int = 1  # the random data as this many datasets, on scenes PART_STRIDE apart, collected side by side
-    encoder: str = "small_cnn"  # train.py --encoder
+    encoder: str = "patch_cnn"  # train.py --encoder
 
 
 PAPER = Scale(random_km=6.0, straight_km=3.0, noisy_km=0.0, land_km=8.4, steps=6000, retrain_steps=3000, batch_size=64,

@@ -48,8 +48,8 @@ class TrainConfig:
     out: str = option("runs/land", "run directory: model.safetensors, log.jsonl, curves.png")
     method: str = option("land", "land, or a baseline: bc (behavioural cloning) | kendall (VAE + offline DDPG; "
                                  "land/baselines.py)", choices=("land", "bc", "kendall"))
-    encoder: str = option("small_cnn", "small_cnn (CPU default), patch_cnn (its patchify-stem variant, about half the "
-                                       "training cost) or mobilenet_v2 (the paper's, randomly initialised)",
+    encoder: str = option("patch_cnn", "patch_cnn (CPU default: SmallCNN with a patchify stem), small_cnn (1.4-1.7x "
+                                       "its training cost) or mobilenet_v2 (the paper's, randomly initialised)",
                           choices=M.ENCODERS)
     imagenet_weights: str | None = option(None, "torchvision MobileNetV2 ImageNet weights file, if you have one "
                                                 "(cannot be downloaded here)")

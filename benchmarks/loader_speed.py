@@ -12,7 +12,7 @@ Targets checked (printed, never asserted):
       is the memory per km, the rest is fixed.
 
 It records 1 km of random driving with collect.py (or takes --data). Training at batch 32 with
-small_cnn; training with --stream is shown beside it. --threads sets torch's threads and the loader's
+patch_cnn; training with --stream is shown beside it. --threads sets torch's threads and the loader's
 (default: every core); with 1, both are per-core figures.
 
     python benchmarks/loader_speed.py [--batch-size 32] [--steps 100] [--rounds 3] [--threads N] [--data DIR ...]
@@ -124,7 +124,7 @@ def main() -> None:
                     rates[name].append(rate)
         grown = {(name, k): growth(name == "load_lazy()", data * k) for name in ("load()", "load_lazy()")
                  for k in (1, 3)}
-    print(f"{len(memory)} frames ({km:.2f} km), batch {args.batch_size}, small_cnn, {args.steps} steps a run, "
+    print(f"{len(memory)} frames ({km:.2f} km), batch {args.batch_size}, patch_cnn, {args.steps} steps a run, "
           f"{args.rounds} rounds; loader threads {lazy.image.pool._max_workers}, "
           f"torch threads {torch.get_num_threads()}")
     med = {name: statistics.median(v) for name, v in rates.items()}

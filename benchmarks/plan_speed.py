@@ -1,6 +1,6 @@
 """One LaND planning step (land/planner.py) at N = 8192, H = 4, image encoding included.
 
-Targets checked (printed, never asserted), with the CPU encoder (small_cnn):
+Targets checked (printed, never asserted), with the CPU encoder (patch_cnn):
   (a) the median planning step takes at most 10 ms on an Intel CPU, 15 ms on an AMD one (issue 12's
       targets, for the 2-core Sapphire Rapids and EPYC it names), 20 ms (50 Hz) on any other;
   (b) the LSTM rollout achieves at least half the machine's float32 matmul GFLOP/s, measured in the
@@ -14,7 +14,7 @@ bias additions and the gates' nonlinearities are not counted.
 It prints which rollout the planner chose on this machine (land/rollout.py: choose) and the medians
 that chose it, when they were measured; LAND_KERNEL_MARCH=haswell times an AVX2-only build of the kernels.
 
-    python benchmarks/plan_speed.py [--encoder small_cnn|mobilenet_v2] [--num-samples 8192]
+    python benchmarks/plan_speed.py [--encoder patch_cnn|small_cnn|mobilenet_v2] [--num-samples 8192]
 """
 
 import argparse
@@ -66,7 +66,7 @@ def step_target_ms() -> float:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--encoder", default="small_cnn", help="small_cnn (the CPU default) or mobilenet_v2")
+    p.add_argument("--encoder", default="patch_cnn", help="patch_cnn (the CPU default), small_cnn or mobilenet_v2")
     p.add_argument("--num-samples", "--samples", dest="samples", type=int, default=PlannerConfig.num_samples,
                    help="N, sampled action sequences (land/planner.py)")
     p.add_argument("--action-features", default="path", choices=["path", "turn"],

@@ -1,6 +1,6 @@
 """How the planning step and training scale: one PNG (results/scaling/scaling.png) and a table.
 
-  (a) the median LaND planning step (land/planner.py, image encoding included, small_cnn) against
+  (a) the median LaND planning step (land/planner.py, image encoding included, patch_cnn) against
       N = 1024, 2048, ..., 65536 at H = 4, and (b) against H = 4, 8, 12, 16 at N = 8192: the rollout
       the planner chose on this machine (land/rollout.py: choose) and the PyTorch-ops one, timed in
       turn step by step (a load spike on a shared machine then hits both alike);
@@ -83,7 +83,7 @@ def plot(by_n: list[dict], by_h: list[dict], rates: dict, machine: str, path: Pa
     ax.set(xlabel="H, planning horizon (steps of 0.5 m)", ylabel="median planning step, ms",
            title="(b) planning step against H (N = 8192)")
     ax = axes[2]
-    ax.semilogx(list(rates), list(rates.values()), "o-", label="train.py LaND step, small_cnn")
+    ax.semilogx(list(rates), list(rates.values()), "o-", label="train.py LaND step, patch_cnn")
     ax.set_xscale("log", base=2)
     ax.set_xticks(list(rates), [str(b) for b in rates])
     ax.set_ylim(bottom=0)

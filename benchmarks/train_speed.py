@@ -31,7 +31,7 @@ from land.data import load
 from land.windows import Windows, split_by_stretch
 
 
-def training_rates(frames, batches: list[int], rounds: int, steps: int, encoder: str = "small_cnn") -> dict:
+def training_rates(frames, batches: list[int], rounds: int, steps: int, encoder: str = "patch_cnn") -> dict:
     """Samples/s of train.py's fit_land (no holdout evaluation) at each batch size: {batch: [rate per
     round]}, the batch sizes in turn each round (a load spike then hits them alike), after one warm-up
     round."""
@@ -70,7 +70,7 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=200, help="training steps per timed run")
     p.add_argument("--rounds", type=int, default=3, help="timed training runs (after one warm-up run)")
     p.add_argument("--data", nargs="+", help="datasets to use (default: record 1 km of random driving)")
-    p.add_argument("--encoders", nargs="+", default=["small_cnn"], choices=("small_cnn", "patch_cnn"),
+    p.add_argument("--encoders", nargs="+", default=["patch_cnn"], choices=("patch_cnn", "small_cnn"),
                    help="encoders to time, in turn each round (the ratio is the figure to quote)")
     args = p.parse_args()
     print(describe("torch", "numpy"), f"; torch threads {torch.get_num_threads()}")

@@ -25,7 +25,7 @@ SCHEMA = "land-checkpoint/1"
 
 @dataclass
 class ModelConfig:
-    encoder: str = "small_cnn"  # small_cnn (CPU default) | patch_cnn (cheaper) | mobilenet_v2 (the paper's)
+    encoder: str = "patch_cnn"  # patch_cnn (CPU default) | small_cnn (1.4-1.7x the cost) | mobilenet_v2 (the paper's)
     horizon: int = 4  # H (paper: 4)
     lstm: int = 64
     action_embedding: int = 16

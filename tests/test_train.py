@@ -24,7 +24,7 @@ def test_a_briefly_trained_model_predicts_disengagement_better_than_chance(small
 def test_checkpoint_holds_weights_and_both_configs(small_checkpoint):
     model, meta = M.load(small_checkpoint, "land")
     assert meta["schema"] == M.SCHEMA and meta["method"] == "land"
-    assert meta["model_config"]["encoder"] == "small_cnn" and meta["model_config"]["horizon"] == 4
+    assert meta["model_config"]["encoder"] == "patch_cnn" and meta["model_config"]["horizon"] == 4
     assert meta["train_config"]["steps"] == 400 and meta["train_config"]["lr"] == 1e-4
     image = torch.randint(0, 255, (2, 96, 192, 3), dtype=torch.uint8)
     out = model(image, torch.zeros(2, 4))
