@@ -32,7 +32,7 @@ from _machine import describe  # noqa: E402
 from train_speed import training_rates  # noqa: E402
 
 import collect  # noqa: E402
-from land.data.schema import load  # noqa: E402
+from land.data import load  # noqa: E402
 from land.model import DisengagementModel, ModelConfig  # noqa: E402
 from land.planner import Planner, PlannerConfig  # noqa: E402
 from land.robot import Observation  # noqa: E402

@@ -5,6 +5,8 @@ Every `import` and `from ... import` of land/, sim2d/, tools/ and the stage scri
 those inside functions too (a lazy import is still a dependency)."""
 
 import ast
+import importlib
+import os
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -141,3 +143,22 @@ def test_a_script_uses_another_script_only_as_a_stage():
                 if imported:
                     used.append(f"{name}: {node.value.id}.{node.attr}")
     assert used == []
+
+
+def test_every_benchmark_imports_and_names_the_cpu_kind(monkeypatch):
+    """Benchmarks run by hand, so nothing else notices when a refactor breaks one's imports (scaling.py
+    imported a function that had moved); and their machine line must say which kind of CPU it was."""
+    bench = ROOT / "benchmarks"
+    monkeypatch.syspath_prepend(str(bench))
+    environ = dict(os.environ)  # sim_speed.py pins OMP_NUM_THREADS=1 as it imports: not for the later tests
+    try:
+        for path in sorted(bench.glob("*.py")):
+            importlib.import_module(path.stem)  # each guards its work behind __main__
+    finally:
+        os.environ.clear()
+        os.environ.update(environ)
+    from _machine import kind
+    zen3 = {"cpu family": "25", "model": "1", "flags": "fpu avx2 fma"}
+    assert kind(zen3) == "Zen 3, family 25 model 1, AVX2"
+    assert kind({"cpu family": "25", "model": "17", "flags": "avx2 avx512f"}) == "Zen 4, family 25 model 17, AVX-512"
+    assert kind({"cpu family": "6", "model": "143", "flags": "avx2 avx512f"}).startswith("Sapphire Rapids")
