@@ -123,7 +123,8 @@ def table1(results: dict, s: Scale) -> str:
     and for LaND's ratio to each baseline: LaND is above a baseline with 95% confidence where that
     ratio's interval lies above 1."""
     rows = ["| Method | Avg. distance until disengagement (m), mean +- std over seeds | 95% interval | per seed | "
-            "> 50 m | Paper (real robot) |", "|---|---:|---:|---|---:|---:|"]
+            "> 50 m | most disengagements in one scene, per seed | Paper (real robot) |",
+            "|---|---:|---:|---|---:|---|---:|"]
     replicates = {m: bootstrap_average(trajectories(results["table1"][m]), seed=i)
                   for i, m in enumerate(("bc", "kendall", "land"))}
     for method in ("bc", "kendall", "land"):
@@ -132,11 +133,12 @@ def table1(results: dict, s: Scale) -> str:
         lo, hi = interval(replicates[method])
         over = np.mean([r["fraction_over_50m"] for r in runs])
         per_seed = ", ".join(report.average(r) for r in runs)
+        worst = ", ".join(report.most_in_one_scene(r) for r in runs)
         rows.append(f"| {NAMES[method]} | {mean:.1f} +- {std:.1f} | {lo:.1f} - {hi:.1f} | {per_seed} | "
-                    f"{100 * over:.0f}% | {PAPER_TABLE1[method]} |")
+                    f"{100 * over:.0f}% | {worst} | {PAPER_TABLE1[method]} |")
     straight = results["straight"]
     rows.append(f"| Straight ahead (no learning) | {report.average(straight)} | | | "
-                f"{100 * straight['fraction_over_50m']:.0f}% | |")
+                f"{100 * straight['fraction_over_50m']:.0f}% | {report.most_in_one_scene(straight)} | |")
     land = mean_std([r["average_m"] for r in results["table1"]["land"]])[0]
     best_other = max(mean_std([r["average_m"] for r in results["table1"][m]])[0] for m in ("bc", "kendall"))
     rows.append(f"\nLaND / next best: {land / best_other:.1f}x (paper: 6.5x); LaND / straight ahead: "

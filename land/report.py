@@ -35,6 +35,17 @@ def markdown_table(results: list[dict]) -> str:
     return "\n".join(rows) + "\n"
 
 
+def most_in_one_scene(r: dict) -> str:
+    """"51/98 (100000)": the most disengagements a run had in one sim scene (where each ended), of all of
+    them. The monitor puts the robot back near its failure, so one scene a model cannot read can decide
+    its average. "-" where nothing disengaged or the trajectories name no scene (a recording's)."""
+    scenes = [t["last_scene"] for t in r["trajectories_list"] if t["disengaged"] and "last_scene" in t]
+    if not scenes:
+        return "-"
+    worst = max(set(scenes), key=lambda s: (scenes.count(s), -s))
+    return f"{scenes.count(worst)}/{r['disengagements']} ({worst})"
+
+
 def average(r: dict) -> str:
     return f"{r['average_m']:.1f}" if r["average_m"] is not None else f"> {r['distance_m']:.0f} (none)"
 

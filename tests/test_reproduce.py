@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 
 import reproduce
+from land import report
 
 
 def test_the_tiny_reproduction_writes_every_artefact(tmp_path):
@@ -21,6 +22,8 @@ def test_the_tiny_reproduction_writes_every_artefact(tmp_path):
     assert "LaND with finetuning" in t2 and "218.3" in t2
     assert "95% interval" in t1 and "LaND / Behavioural cloning: 95% interval" in t1
     assert "95% interval of the ratio" in t2
+    land_row = next(line for line in t1.splitlines() if line.startswith("| LaND (ours)"))
+    assert ", ".join(report.most_in_one_scene(r) for r in results["table1"]["land"]) in land_row
     (out / "table1.md").unlink()  # --report rebuilds the tables from results.json alone
     assert reproduce.main(["--report", str(out)]) == 0 and (out / "table1.md").read_text() == t1
     assert (out / "fig7.png").stat().st_size > 10_000
@@ -151,3 +154,15 @@ def test_reproduce_encoder_reaches_every_methods_training_and_its_own_name(tmp_p
     with pytest.raises(SystemExit) as e:
         reproduce.main(["--tiny", "--encoder", "resnet"])
     assert e.value.code == 2
+
+
+def test_most_in_one_scene_counts_where_each_disengagement_happened():
+    """A trajectory that carries on into the next scene counts where it ended; ties go to the first scene."""
+    t = lambda first, last, dis=True: {"metres": 5.0, "disengaged": dis, "reason": 3, "scene": first, "last_scene": last}
+    trajectories = [t(7, 7), t(7, 8), t(8, 8), t(8, 9), t(9, 9), t(9, 9, dis=False)]
+    run = report.summarise("land", trajectories)
+    assert run["disengagements"] == 5 and report.most_in_one_scene(run) == "2/5 (8)"
+    assert report.most_in_one_scene(report.summarise("land", trajectories[:1])) == "1/1 (7)"
+    assert report.most_in_one_scene(report.summarise("land", [t(1, 1, dis=False)])) == "-"
+    no_scene = [{"metres": 5.0, "disengaged": True, "reason": 3}]  # from a recording (report.from_datasets)
+    assert report.most_in_one_scene(report.summarise("rec", no_scene)) == "-"
