@@ -158,7 +158,9 @@ def test_reproduce_encoder_reaches_every_methods_training_and_its_own_name(tmp_p
 
 def test_most_in_one_scene_counts_where_each_disengagement_happened():
     """A trajectory that carries on into the next scene counts where it ended; ties go to the first scene."""
-    t = lambda first, last, dis=True: {"metres": 5.0, "disengaged": dis, "reason": 3, "scene": first, "last_scene": last}
+    def t(first, last, dis=True):
+        return {"metres": 5.0, "disengaged": dis, "reason": 3, "scene": first, "last_scene": last}
+
     trajectories = [t(7, 7), t(7, 8), t(8, 8), t(8, 9), t(9, 9), t(9, 9, dis=False)]
     run = report.summarise("land", trajectories)
     assert run["disengagements"] == 5 and report.most_in_one_scene(run) == "2/5 (8)"
