@@ -7,7 +7,9 @@
    bootstraps; LaND, behavioural cloning and Kendall et al. trained on it then collect more, as in
    the paper, where "we used both LaND and the imitation learning and reinforcement learning
    comparison methods to gather data".
-2. Each method is trained on all of it, once per training seed.
+2. Each method is trained on all of it, once per training seed. With --next-round-km KM, Alg. 1 goes one
+   round further first: each seed's LaND drives KM of new training sidewalk while it is recorded and is
+   finetuned on everything plus that; each seed's baselines are then trained on the same data.
 3. Table I and Fig. 7: each on 4.6 km of never-before-seen sidewalks (test scenes), twice the
    paper's 2.3 km, so that the 95% intervals printed beside them can separate the methods.
 4. Table II: LaND drives 2.6 km of new sidewalk (the paper: 1.3) while its data is recorded, is
@@ -42,6 +44,7 @@ from sim2d import TEST_SEED_BASE
 PAPER_TABLE1 = {"bc": 13.4, "kendall": 2.0, "land": 87.5}  # m, real robot, 2.3 km
 PAPER_TABLE2 = (101.2, 218.3)  # m, LaND before and after finetuning, 1.3 km
 TABLE2_SEED = 200_000  # "new sidewalk": test scenes not used by Table I
+NEXT_ROUND_SEED = 60_000  # Alg. 1's next round: training sidewalks no other stage drives (1000, 30000-50000 do)
 NAMES = {"land": "LaND (ours)", "bc": "Behavioural cloning", "kendall": "Kendall et al."}
 
 
@@ -58,6 +61,7 @@ class Scale:
     table2_km: float
     num_samples: int  # planner samples N
     encoder: str = "patch_cnn"  # train.py --encoder of every method's image encoder (Kendall et al.'s VAE's too)
+    next_round_km: float = 0.0  # Alg. 1's next round: km each seed's LaND drives, then finetune (0: none)
 
 
 PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7},
@@ -201,6 +205,10 @@ class ReproduceConfig:
                                rule=flags.at_least(1))
     encoder: str | None = option(None, "every method's image encoder (train.py --encoder; default patch_cnn); "
                                        "the default NAME gains its name", choices=M.ENCODERS)
+    next_round_km: float | None = option(None, "Alg. 1's next round: each seed's LaND drives KM of new training "
+                                               "sidewalk (recorded), is finetuned on everything plus it, and that "
+                                               "seed's baselines train on the same data (default 0: none); the "
+                                               "default NAME gains _nextKM", rule=flags.NON_NEGATIVE, metavar="KM")
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     root: str = option(".", "directory under which data/, runs/, results/ are written")
     jobs: int = option(1, "worker processes for independent stages, each with cores / N torch threads (1: every "
@@ -226,8 +234,11 @@ def main(argv=None) -> int:
         s = replace(s, seeds=args.seeds)
     if args.encoder is not None:
         s = replace(s, encoder=args.encoder)
+    if args.next_round_km is not None:
+        s = replace(s, next_round_km=args.next_round_km)
     name = args.name or {"paper": "repro", "quick": "repro_quick", "tiny": "repro_tiny"}[which] + (
-        f"_{args.encoder}" if args.encoder else "")  # another encoder's data and models, not these
+        f"_{args.encoder}" if args.encoder else "") + (  # another encoder's data and models, not these
+        f"_next{args.next_round_km:g}km" if args.next_round_km else "")
     root = Path(args.root)
     data, runs, out = root / "data" / name, root / "runs" / name, root / "results" / name
     start, times = time.monotonic(), {}
@@ -235,15 +246,30 @@ def main(argv=None) -> int:
     datasets = collect_data(s, data, runs, args.fresh, args.jobs)
     times["data_min"] = (time.monotonic() - start) / 60
     results = {"scale": which, "settings": asdict(s), "datasets": datasets, "table1": {}, "table2": []}
-    run_chains([[(train_config(method, datasets, runs / f"{method}_seed{seed}", s, seed),
+    lands = [runs / f"land_seed{seed}" / "model.safetensors" for seed in range(s.seeds)]  # each seed's final LaND
+    data_of = [datasets] * s.seeds  # what each seed's models train on
+    if s.next_round_km:  # Alg. 1's next round, each seed: train LaND, drive and record, finetune on all of it
+        chains = []
+        for seed, first in enumerate(lands):
+            recorded, tuned = data / f"next_round_seed{seed}", runs / f"land_seed{seed}_next_round"
+            chains.append([(train_config("land", datasets, first.parent, s, seed), first),
+                           (collect_config(f"land={first}", s.next_round_km, NEXT_ROUND_SEED + 1000 * seed,
+                                           recorded, s), recorded),
+                           (train_config("land", datasets + [str(recorded)], tuned, s, seed, init=first,
+                                         steps=s.finetune_steps), tuned / "model.safetensors")])
+            lands[seed], data_of[seed] = tuned / "model.safetensors", datasets + [str(recorded)]
+        run_chains(chains, args.fresh, args.jobs)
+    methods = ("bc", "kendall") if s.next_round_km else ("land", "bc", "kendall")
+    run_chains([[(train_config(method, data_of[seed], runs / f"{method}_seed{seed}", s, seed),
                   runs / f"{method}_seed{seed}" / "model.safetensors")]
-                for seed in range(s.seeds) for method in ("land", "bc", "kendall")], args.fresh, args.jobs)
+                for seed in range(s.seeds) for method in methods], args.fresh, args.jobs)
     times["training_min"] = (time.monotonic() - start) / 60 - times["data_min"]
 
     t = time.monotonic()
     chains = []  # Table I, Fig. 7: each seed's three models; then straight ahead, issue 3's reference
     for seed in range(s.seeds):
-        policies = [f"{m}={runs / f'{m}_seed{seed}' / 'model.safetensors'}" for m in ("land", "bc", "kendall")]
+        policies = [f"land={lands[seed]}"] + [f"{m}={runs / f'{m}_seed{seed}' / 'model.safetensors'}"
+                                              for m in ("bc", "kendall")]
         where = out / f"table1_seed{seed}"
         chains.append([(evaluate_config(policies, s.table1_km, TEST_SEED_BASE, where, s), where / "results.json")])
     straight = out / "table1_straight"  # one run: the policy has nothing to train
@@ -260,14 +286,14 @@ def main(argv=None) -> int:
     t = time.monotonic()
     chains = []  # Table II, each seed: drive and record, finetune, drive again
     for seed in range(s.seeds):
-        land = runs / f"land_seed{seed}" / "model.safetensors"
+        land = lands[seed]
         recorded = data / f"table2_seed{seed}"
         tuned = runs / f"land_seed{seed}_finetuned"
         where = out / f"table2_seed{seed}"
         # Alg. 1 aggregates: finetune on everything so far plus the new run. (On the new run alone, its
         # few disengagements fill half of every batch and the model overfits them: README, Table II.)
         chains.append([(collect_config(f"land={land}", s.table2_km, TABLE2_SEED, recorded, s), recorded),
-                       (train_config("land", datasets + [str(recorded)], tuned, s, seed, init=land,
+                       (train_config("land", data_of[seed] + [str(recorded)], tuned, s, seed, init=land,
                                      steps=s.finetune_steps), tuned / "model.safetensors"),
                        (evaluate_config([f"land={tuned / 'model.safetensors'}"], s.table2_km, TABLE2_SEED, where, s),
                         where / "results.json")])

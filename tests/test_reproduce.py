@@ -168,3 +168,30 @@ def test_most_in_one_scene_counts_where_each_disengagement_happened():
     assert report.most_in_one_scene(report.summarise("land", [t(1, 1, dis=False)])) == "-"
     no_scene = [{"metres": 5.0, "disengaged": True, "reason": 3}]  # from a recording (report.from_datasets)
     assert report.most_in_one_scene(report.summarise("rec", no_scene)) == "-"
+
+
+def test_the_next_round_drives_finetunes_and_gives_every_method_of_a_seed_its_data(tmp_path):
+    """--next-round-km: the seed's LaND drives and records on sidewalks of its own, is finetuned on everything
+    plus that; Table I drives the finetuned model, the seed's baselines train on the same data, and Table II
+    starts from that model and finetunes on that data plus its own run."""
+    assert reproduce.main(["--tiny", "--seeds", "1", "--next-round-km", "0.05", "--root", str(tmp_path)]) == 0
+    name = "repro_tiny_next0.05km"
+    data, runs = tmp_path / "data" / name, tmp_path / "runs" / name
+    recorded, first, tuned = data / "next_round_seed0", runs / "land_seed0", runs / "land_seed0_next_round"
+
+    def done(path):  # the command line a finished stage ran, from its marker
+        return (path.parent / (path.name + ".done")).read_text()
+
+    drive = done(recorded)
+    assert f"land={first / 'model.safetensors'}" in drive and f"--seed {reproduce.NEXT_ROUND_SEED}" in drive
+    assert (recorded / "meta" / "info.json").exists()
+    finetune = done(tuned / "model.safetensors")
+    assert f"--init {first / 'model.safetensors'}" in finetune and str(recorded) in finetune
+    for method in ("bc", "kendall"):
+        assert str(recorded) in done(runs / f"{method}_seed0" / "model.safetensors")
+    results = json.loads((tmp_path / "results" / name / "results.json").read_text())
+    assert results["settings"]["next_round_km"] == 0.05
+    assert results["table1"]["land"][0]["checkpoint"] == str(tuned / "model.safetensors")
+    table2 = done(runs / "land_seed0_finetuned" / "model.safetensors")
+    assert f"--init {tuned / 'model.safetensors'}" in table2 and str(recorded) in table2
+    assert f"land={tuned / 'model.safetensors'}" in done(data / "table2_seed0")
