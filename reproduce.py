@@ -1,15 +1,16 @@
 """Section IV of the paper in the simulator: Table I, Fig. 7 and Table II, with both baselines.
 
-    python reproduce.py            # the paper's scale: 17.4 km of data, 3 training seeds (about 1 h on 2 CPU cores)
+    python reproduce.py            # the paper's scale: 17.4 km of data, 3 training seeds (about 1.2 h on 2 CPU cores)
     python reproduce.py --quick    # the same, small: checks the pipeline (11 min; too small for LaND to learn)
 
 1. Data, shared by every method (about 17.4 km, as the paper's): a uniformly random policy
    bootstraps; LaND, behavioural cloning and Kendall et al. trained on it then collect more, as in
    the paper, where "we used both LaND and the imitation learning and reinforcement learning
    comparison methods to gather data".
-2. Each method is trained on all of it, once per training seed. With --next-round-km KM, Alg. 1 goes one
-   round further first: each seed's LaND drives KM of new training sidewalk while it is recorded and is
-   finetuned on everything plus that; each seed's baselines are then trained on the same data.
+2. Each method is trained on all of it, once per training seed. At the paper's scale Alg. 1 goes one
+   round further first (--next-round-km, 2 km; 0: none): each seed's LaND drives 2 km of new training
+   sidewalk while it is recorded and is finetuned on everything plus that; each seed's baselines are
+   then trained on the same data.
 3. Table I and Fig. 7: each on 4.6 km of never-before-seen sidewalks (test scenes), twice the
    paper's 2.3 km, so that the 95% intervals printed beside them can separate the methods.
 4. Table II: LaND drives 2.6 km of new sidewalk (the paper: 1.3) while its data is recorded, is
@@ -66,7 +67,8 @@ class Scale:
 
 PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7},
               steps={"land": 8000, "bc": 3000, "kendall": 1500}, rl_steps=10000, finetune_steps=1000,
-              batch_size=64, seeds=3, table1_km=4.6, table2_km=2.6, num_samples=8192)  # test km: twice the paper's
+              batch_size=64, seeds=3, table1_km=4.6, table2_km=2.6, num_samples=8192,  # test km: twice the paper's
+              next_round_km=2.0)  # docs/results.md: LaND 119.9 -> 232.9 m on Table I, and above both baselines
 QUICK = Scale(random_km=1.0, collect_km={"land": 0.3, "bc": 0.2, "kendall": 0.2},
               steps={"land": 800, "bc": 300, "kendall": 300}, rl_steps=2000, finetune_steps=150,
               batch_size=32, seeds=3, table1_km=0.3, table2_km=0.2, num_samples=1024)
@@ -207,8 +209,9 @@ class ReproduceConfig:
                                        "the default NAME gains its name", choices=M.ENCODERS)
     next_round_km: float | None = option(None, "Alg. 1's next round: each seed's LaND drives KM of new training "
                                                "sidewalk (recorded), is finetuned on everything plus it, and that "
-                                               "seed's baselines train on the same data (default 0: none); the "
-                                               "default NAME gains _nextKM", rule=flags.NON_NEGATIVE, metavar="KM")
+                                               "seed's baselines train on the same data (default: 2 at the paper's "
+                                               "scale, 0 at the others); another KM than the scale's gives the "
+                                               "default NAME _nextKM", rule=flags.NON_NEGATIVE, metavar="KM")
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     root: str = option(".", "directory under which data/, runs/, results/ are written")
     jobs: int = option(1, "worker processes for independent stages, each with cores / N torch threads (1: every "
@@ -234,11 +237,12 @@ def main(argv=None) -> int:
         s = replace(s, seeds=args.seeds)
     if args.encoder is not None:
         s = replace(s, encoder=args.encoder)
+    other_round = args.next_round_km is not None and args.next_round_km != s.next_round_km
     if args.next_round_km is not None:
         s = replace(s, next_round_km=args.next_round_km)
     name = args.name or {"paper": "repro", "quick": "repro_quick", "tiny": "repro_tiny"}[which] + (
         f"_{args.encoder}" if args.encoder else "") + (  # another encoder's data and models, not these
-        f"_next{args.next_round_km:g}km" if args.next_round_km else "")
+        f"_next{args.next_round_km:g}km" if other_round else "")
     root = Path(args.root)
     data, runs, out = root / "data" / name, root / "runs" / name, root / "results" / name
     start, times = time.monotonic(), {}
