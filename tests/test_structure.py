@@ -162,3 +162,8 @@ def test_every_benchmark_imports_and_names_the_cpu_kind(monkeypatch):
     assert kind(zen3) == "Zen 3, family 25 model 1, AVX2"
     assert kind({"cpu family": "25", "model": "17", "flags": "avx2 avx512f"}) == "Zen 4, family 25 model 17, AVX-512"
     assert kind({"cpu family": "6", "model": "143", "flags": "avx2 avx512f"}).startswith("Sapphire Rapids")
+    assert kind({"cpu family": "23", "model": "1", "flags": "avx2"}) == "Zen, family 23 model 1, AVX2"
+    from _machine import steal_line
+    start = [100, 0, 10, 500, 0, 0, 0, 40]  # user nice system idle iowait irq softirq steal
+    assert steal_line(start, [190, 0, 20, 500, 0, 0, 0, 140]).startswith("host steal: 50% of")  # 100 of 200
+    assert steal_line(start, start) is None and steal_line(None, start) is None  # idle throughout; off Linux
