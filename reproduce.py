@@ -41,11 +41,17 @@ from land.metrics import bootstrap_average, interval
 from land.planner import PlannerConfig
 from land.stages import run_chains, step
 from sim2d import TEST_SEED_BASE
+from sim2d.scene import SCENE_LENGTH
 
 PAPER_TABLE1 = {"bc": 13.4, "kendall": 2.0, "land": 87.5}  # m, real robot, 2.3 km
 PAPER_TABLE2 = (101.2, 218.3)  # m, LaND before and after finetuning, 1.3 km
 TABLE2_SEED = 200_000  # "new sidewalk": test scenes not used by Table I
 NEXT_ROUND_SEED = 60_000  # Alg. 1's next round: training sidewalks no other stage drives (1000, 30000-50000 do)
+SCENES_PER_ROUND = 100  # seed K's round r starts at scene 60000 + 1000 K + 100 r: at most 25 km of 250 m scenes
+
+
+def next_round_scene(seed: int, r: int) -> int:
+    return NEXT_ROUND_SEED + 1000 * seed + SCENES_PER_ROUND * r
 NAMES = {"land": "LaND (ours)", "bc": "Behavioural cloning", "kendall": "Kendall et al."}
 
 
@@ -63,6 +69,7 @@ class Scale:
     num_samples: int  # planner samples N
     encoder: str = "patch_cnn"  # train.py --encoder of every method's image encoder (Kendall et al.'s VAE's too)
     next_round_km: float = 0.0  # Alg. 1's next round: km each seed's LaND drives, then finetune (0: none)
+    next_rounds: int = 1  # how many such rounds, each driving the latest model
 
 
 PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7},
@@ -212,6 +219,9 @@ class ReproduceConfig:
                                                "seed's baselines train on the same data (default: 2 at the paper's "
                                                "scale, 0 at the others); another KM than the scale's gives the "
                                                "default NAME _nextKM", rule=flags.NON_NEGATIVE, metavar="KM")
+    next_rounds: int | None = option(None, "how many next rounds (default: the scale's), each driving the latest "
+                                           "model; another N than the scale's gives the default NAME _roundsN",
+                                     rule=flags.at_least(1), metavar="N")
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     root: str = option(".", "directory under which data/, runs/, results/ are written")
     jobs: int = option(1, "worker processes for independent stages, each with cores / N torch threads (1: every "
@@ -240,9 +250,15 @@ def main(argv=None) -> int:
     other_round = args.next_round_km is not None and args.next_round_km != s.next_round_km
     if args.next_round_km is not None:
         s = replace(s, next_round_km=args.next_round_km)
+    other_rounds = args.next_rounds is not None and args.next_rounds != s.next_rounds
+    if args.next_rounds is not None:
+        s = replace(s, next_rounds=args.next_rounds)
+    if s.next_round_km > SCENES_PER_ROUND * SCENE_LENGTH / 1000:
+        return flags.fail(f"--next-round-km {s.next_round_km:g}: a round has scenes for at most "
+                          f"{SCENES_PER_ROUND * SCENE_LENGTH / 1000:g} km")
     name = args.name or {"paper": "repro", "quick": "repro_quick", "tiny": "repro_tiny"}[which] + (
         f"_{args.encoder}" if args.encoder else "") + (  # another encoder's data and models, not these
-        f"_next{args.next_round_km:g}km" if other_round else "")
+        f"_next{args.next_round_km:g}km" if other_round else "") + (f"_rounds{args.next_rounds}" if other_rounds else "")
     root = Path(args.root)
     data, runs, out = root / "data" / name, root / "runs" / name, root / "results" / name
     start, times = time.monotonic(), {}
@@ -252,16 +268,19 @@ def main(argv=None) -> int:
     results = {"scale": which, "settings": asdict(s), "datasets": datasets, "table1": {}, "table2": []}
     lands = [runs / f"land_seed{seed}" / "model.safetensors" for seed in range(s.seeds)]  # each seed's final LaND
     data_of = [datasets] * s.seeds  # what each seed's models train on
-    if s.next_round_km:  # Alg. 1's next round, each seed: train LaND, drive and record, finetune on all of it
-        chains = []
+    if s.next_round_km:  # Alg. 1's next rounds, each seed: train LaND; then drive the latest model and record,
+        chains = []      # finetune on everything so far; repeat
         for seed, first in enumerate(lands):
-            recorded, tuned = data / f"next_round_seed{seed}", runs / f"land_seed{seed}_next_round"
-            chains.append([(train_config("land", datasets, first.parent, s, seed), first),
-                           (collect_config(f"land={first}", s.next_round_km, NEXT_ROUND_SEED + 1000 * seed,
-                                           recorded, s), recorded),
-                           (train_config("land", datasets + [str(recorded)], tuned, s, seed, init=first,
-                                         steps=s.finetune_steps), tuned / "model.safetensors")])
-            lands[seed], data_of[seed] = tuned / "model.safetensors", datasets + [str(recorded)]
+            chain = [(train_config("land", datasets, first.parent, s, seed), first)]
+            for r in range(s.next_rounds):
+                suffix = str(r + 1) if r else ""  # the first round's names predate the loop
+                recorded, tuned = data / f"next_round{suffix}_seed{seed}", runs / f"land_seed{seed}_next_round{suffix}"
+                chain += [(collect_config(f"land={lands[seed]}", s.next_round_km, next_round_scene(seed, r), recorded,
+                                          s), recorded),
+                          (train_config("land", data_of[seed] + [str(recorded)], tuned, s, seed, init=lands[seed],
+                                        steps=s.finetune_steps), tuned / "model.safetensors")]
+                lands[seed], data_of[seed] = tuned / "model.safetensors", data_of[seed] + [str(recorded)]
+            chains.append(chain)
         run_chains(chains, args.fresh, args.jobs)
     methods = ("bc", "kendall") if s.next_round_km else ("land", "bc", "kendall")
     run_chains([[(train_config(method, data_of[seed], runs / f"{method}_seed{seed}", s, seed),

@@ -170,28 +170,39 @@ def test_most_in_one_scene_counts_where_each_disengagement_happened():
     assert report.most_in_one_scene(report.summarise("rec", no_scene)) == "-"
 
 
-def test_the_next_round_drives_finetunes_and_gives_every_method_of_a_seed_its_data(tmp_path):
-    """--next-round-km: the seed's LaND drives and records on sidewalks of its own, is finetuned on everything
-    plus that; Table I drives the finetuned model, the seed's baselines train on the same data, and Table II
-    starts from that model and finetunes on that data plus its own run."""
-    assert reproduce.main(["--tiny", "--seeds", "1", "--next-round-km", "0.05", "--root", str(tmp_path)]) == 0
-    name = "repro_tiny_next0.05km"
+def test_the_next_rounds_drive_finetune_and_give_every_method_of_a_seed_its_data(tmp_path):
+    """--next-round-km, --next-rounds: the seed's LaND drives and records on sidewalks of its own, is finetuned
+    on everything plus that, and the finetuned model drives the next round; Table I drives the last model, the
+    seed's baselines train on the same data, and Table II starts from that model and finetunes on that data
+    plus its own run."""
+    assert reproduce.main(["--tiny", "--seeds", "1", "--next-round-km", "0.05", "--next-rounds", "2",
+                           "--root", str(tmp_path)]) == 0
+    name = "repro_tiny_next0.05km_rounds2"
     data, runs = tmp_path / "data" / name, tmp_path / "runs" / name
-    recorded, first, tuned = data / "next_round_seed0", runs / "land_seed0", runs / "land_seed0_next_round"
+    first = runs / "land_seed0" / "model.safetensors"
+    recorded, tuned = data / "next_round_seed0", runs / "land_seed0_next_round" / "model.safetensors"
+    recorded2, tuned2 = data / "next_round2_seed0", runs / "land_seed0_next_round2" / "model.safetensors"
 
     def done(path):  # the command line a finished stage ran, from its marker
         return (path.parent / (path.name + ".done")).read_text()
 
-    drive = done(recorded)
-    assert f"land={first / 'model.safetensors'}" in drive and f"--seed {reproduce.NEXT_ROUND_SEED}" in drive
-    assert (recorded / "meta" / "info.json").exists()
-    finetune = done(tuned / "model.safetensors")
-    assert f"--init {first / 'model.safetensors'}" in finetune and str(recorded) in finetune
+    assert f"land={first}" in done(recorded) and f"--seed {reproduce.NEXT_ROUND_SEED} " in done(recorded)
+    assert f"land={tuned}" in done(recorded2)  # the second round drives the first round's model
+    assert f"--seed {reproduce.NEXT_ROUND_SEED + reproduce.SCENES_PER_ROUND} " in done(recorded2)
+    assert (recorded / "meta" / "info.json").exists() and (recorded2 / "meta" / "info.json").exists()
+    assert f"--init {first}" in done(tuned) and str(recorded) in done(tuned) and str(recorded2) not in done(tuned)
+    assert f"--init {tuned}" in done(tuned2) and str(recorded) in done(tuned2) and str(recorded2) in done(tuned2)
     for method in ("bc", "kendall"):
         assert str(recorded) in done(runs / f"{method}_seed0" / "model.safetensors")
+        assert str(recorded2) in done(runs / f"{method}_seed0" / "model.safetensors")
     results = json.loads((tmp_path / "results" / name / "results.json").read_text())
-    assert results["settings"]["next_round_km"] == 0.05
-    assert results["table1"]["land"][0]["checkpoint"] == str(tuned / "model.safetensors")
+    assert results["settings"]["next_round_km"] == 0.05 and results["settings"]["next_rounds"] == 2
+    assert results["table1"]["land"][0]["checkpoint"] == str(tuned2)
     table2 = done(runs / "land_seed0_finetuned" / "model.safetensors")
-    assert f"--init {tuned / 'model.safetensors'}" in table2 and str(recorded) in table2
-    assert f"land={tuned / 'model.safetensors'}" in done(data / "table2_seed0")
+    assert f"--init {tuned2}" in table2 and str(recorded2) in table2
+    assert f"land={tuned2}" in done(data / "table2_seed0")
+
+
+def test_a_next_round_longer_than_its_scenes_is_refused(tmp_path, capsys):
+    assert reproduce.main(["--tiny", "--next-round-km", "30", "--root", str(tmp_path)]) == 2
+    assert "at most 25 km" in capsys.readouterr().err and not (tmp_path / "data").exists()
