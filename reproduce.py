@@ -7,10 +7,10 @@
    bootstraps; LaND, behavioural cloning and Kendall et al. trained on it then collect more, as in
    the paper, where "we used both LaND and the imitation learning and reinforcement learning
    comparison methods to gather data".
-2. Each method is trained on all of it, once per training seed. At the paper's scale Alg. 1 goes one
-   round further first (--next-round-km, 2 km; 0: none): each seed's LaND drives 2 km of new training
-   sidewalk while it is recorded and is finetuned on everything plus that; each seed's baselines are
-   then trained on the same data.
+2. Each method is trained on all of it, once per training seed. At the paper's scale Alg. 1 goes two
+   rounds further first (--next-rounds 2 of --next-round-km 2; 0 km: none): each seed's LaND drives
+   2 km of new training sidewalk while it is recorded and is finetuned on everything plus that, and
+   the finetuned model drives the next round; each seed's baselines are then trained on the same data.
 3. Table I and Fig. 7: each on 4.6 km of never-before-seen sidewalks (test scenes), twice the
    paper's 2.3 km, so that the 95% intervals printed beside them can separate the methods.
 4. Table II: LaND drives 2.6 km of new sidewalk (the paper: 1.3) while its data is recorded, is
@@ -75,7 +75,7 @@ class Scale:
 PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7},
               steps={"land": 8000, "bc": 3000, "kendall": 1500}, rl_steps=10000, finetune_steps=1000,
               batch_size=64, seeds=3, table1_km=4.6, table2_km=2.6, num_samples=8192,  # test km: twice the paper's
-              next_round_km=2.0)  # docs/results.md: LaND 119.9 -> 232.9 m on Table I, and above both baselines
+              next_round_km=2.0, next_rounds=2)  # docs/results.md: each chosen on validation sidewalks
 QUICK = Scale(random_km=1.0, collect_km={"land": 0.3, "bc": 0.2, "kendall": 0.2},
               steps={"land": 800, "bc": 300, "kendall": 300}, rl_steps=2000, finetune_steps=150,
               batch_size=32, seeds=3, table1_km=0.3, table2_km=0.2, num_samples=1024)
@@ -219,7 +219,7 @@ class ReproduceConfig:
                                                "seed's baselines train on the same data (default: 2 at the paper's "
                                                "scale, 0 at the others); another KM than the scale's gives the "
                                                "default NAME _nextKM", rule=flags.NON_NEGATIVE, metavar="KM")
-    next_rounds: int | None = option(None, "how many next rounds (default: the scale's), each driving the latest "
+    next_rounds: int | None = option(None, "how many next rounds (default: 2 at the paper's scale), each driving the latest "
                                            "model; another N than the scale's gives the default NAME _roundsN",
                                      rule=flags.at_least(1), metavar="N")
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
