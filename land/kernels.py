@@ -35,7 +35,7 @@ _P, _L = ctypes.c_void_p, ctypes.c_long
 SIGNATURES = {
     "embed_actions": [_P, _L, _P, _L, _L, _L, _L, _P, _P, _P, _P],
     "lstm_step": [_P, _P, _L, _P, _P, _L, _L, _L, _P, _L, _P, _P, _P, _P],
-    "lstm_rollout": [_P, _L, _L, _L, _P, _L, _L, _L, _L, _L, _L, _L, _L] + [_P] * 12,
+    "lstm_rollout": [_L, _P, _L, _L, _L, _P, _L, _L, _L, _L, _L, _L, _L, _L] + [_P] * 12,
 }
 
 

@@ -16,10 +16,12 @@ from .model import ACTION_FEATURES, DisengagementModel, action_inputs, path_feat
 from .spec import TURN_LIMIT
 
 # What the kernels may take: the action embedding; each step's cell and head; or the whole rollout,
-# gate matmuls included, in one call (which then stands for all three).
-STAGES = ("embed", "step", "rollout")
+# gate matmuls included, in one call (which then stands for all three), its gates four at a time or
+# two at a time for twice the rows (rollout_kernels.c: by_halves; the same bits, a different speed).
+STAGES = ("embed", "step", "rollout", "rollout_by_halves")
 NAMES = {(): "PyTorch ops", ("embed",): "fused embedding", ("step",): "fused cell+head",
-         ("embed", "step"): "fused embedding+cell+head", ("rollout",): "fused rollout"}
+         ("embed", "step"): "fused embedding+cell+head", ("rollout",): "fused rollout",
+         ("rollout_by_halves",): "fused rollout, gates by halves"}
 MAX_HIDDEN = 128  # the widest LSTM the fused rollout takes (its per-thread buffers live on the stack)
 
 
@@ -34,7 +36,8 @@ class FastRollout:
     one pass over memory each where PyTorch ops make four to six: `fused` names the stages that do
     (True: all, False or (): none); where the kernels cannot be built, all run in PyTorch ops. The
     "rollout" stage is all of it, the gate matmuls too, in one call to the kernels (lstm_rollout), which
-    splits the rows into its own cache-sized blocks (the chunk is then unused).
+    splits the rows into its own cache-sized blocks (the chunk is then unused); "rollout_by_halves" is
+    the same with the gates summed two at a time ("rollout" wins where both are named).
     """
 
     def __init__(self, model: DisengagementModel, fused=True):
@@ -66,12 +69,14 @@ class FastRollout:
         # addresses for them, fixed for the life of these tensors.
         narrow = self.embedding <= kernels.MAX_WIDTH and len(self.head1[1]) <= kernels.MAX_WIDTH
         scalar = self.features == "turn"  # the stage kernel embeds a scalar action
-        self.whole = self.kernels is not None and "rollout" in fused and narrow and hidden <= MAX_HIDDEN
+        whole = {"rollout", "rollout_by_halves"} & set(fused)
+        self.whole = self.kernels is not None and bool(whole) and narrow and hidden <= MAX_HIDDEN
+        self.by_halves = self.whole and whole == {"rollout_by_halves"}
         self.fused_embed = (self.kernels is not None and "embed" in fused and self.embedding <= kernels.MAX_WIDTH
                             and not self.whole and scalar)
         self.fused_cell = self.kernels is not None and "step" in fused and not self.whole
         self.fused_head = self.fused_cell and len(self.head1[1]) <= kernels.MAX_WIDTH
-        self.fused = ("rollout",) if self.whole else tuple(
+        self.fused = (("rollout_by_halves",) if self.by_halves else ("rollout",)) if self.whole else tuple(
             s for s, on in zip(STAGES, (self.fused_embed, self.fused_cell)) if on)
         self.embed_ptrs = tuple(t.data_ptr() for t in self.embed1 + self.embed2)
         self.head_ptrs = tuple(t.data_ptr() for t in self.head1 + self.head2)
@@ -107,8 +112,8 @@ class FastRollout:
         logits = torch.empty(horizon, n)
         inputs = action_inputs(actions, self.features).contiguous()  # (N, H, F)
         f = inputs.shape[-1]
-        self.kernels.lstm_rollout(inputs.data_ptr(), horizon * f, f, f, logits.data_ptr(), 1, n, n, horizon,
-                                  self.embedding, self.padded, self.hidden, len(self.head1[1]),
+        self.kernels.lstm_rollout(self.by_halves, inputs.data_ptr(), horizon * f, f, f, logits.data_ptr(), 1, n, n,
+                                  horizon, self.embedding, self.padded, self.hidden, len(self.head1[1]),
                                   self.c0.data_ptr(), *self.rollout_ptrs)
         return logits.t()
 

@@ -185,6 +185,13 @@ void lstm_step(const float *restrict gates, const float *c_prev, long c_prev_str
  * zmm, 6 rows take 24; AVX2 has 16 ymm, 3 rows take 12 (single-threaded rollout, N = 8192, built
  * with -march=haswell: 20.5 ms, against 21.9 with 2 rows and 24.0 with 4, which spill). The cell
  * runs on the accumulators at once: the gates never go to memory.
+ * Or by halves (lstm_rollout's by_halves): the panel's first two gates and then its last two, each
+ * for 2 GROUP rows, into a buffer the cell then reads. Each FMA then loads a quarter of a panel
+ * row instead of a whole one per row group: the same FMAs with two vector loads of the panel, not
+ * four, for every row broadcast. Where the core loads fewer vectors a cycle than it does FMAs
+ * (Zen 3: two 256-bit loads and two FMAs a cycle; the panel's loads were 12 of 15 per 12 FMAs) this
+ * feeds the FMAs; elsewhere the buffer may cost more than it saves, so the planner times both
+ * (land/rollout.py: choose). Every gate's sum runs in the same order either way: the same bits.
  * Every row starts from the same (h0, c0), so the first step's recurrent product is one vector, not
  * one per row: the caller passes bias0 = b + h0 W_hh, packed, and the first step sums over x alone. */
 #if defined(__AVX512F__)
@@ -197,30 +204,36 @@ void lstm_step(const float *restrict gates, const float *c_prev, long c_prev_str
 #define LANES 4
 #define GROUP 3
 #endif
-#define BLOCK 48  /* rows a thread takes at a time: a multiple of GROUP, ROWS and EMBED_ROWS */
+#define BLOCK 48  /* rows a thread takes at a time: a multiple of 2 GROUP, ROWS and EMBED_ROWS */
 
 long rollout_lanes(void) { return LANES; }
 
-/* acc[l] = bias + sum_i x[i][l] panel[i] + sum_i h[l][i] panel[e + i], for GROUP rows: x feature-major
- * (row stride 1, feature stride BLOCK), h row-major (row stride hidden, summed over i < k) */
-INLINE void gates_group(float acc[GROUP][4 * LANES], const float *restrict x, long e, const float *restrict h,
-                        long hidden, long k, const float *restrict panel, const float *restrict bias) {
-  for (long l = 0; l < GROUP; l++)
+/* acc[l][j0 + j] = bias[j0 + j] + sum_i x[i][l] panel[i][j0 + j] + sum_i h[l][i] panel[e + i][j0 + j],
+ * j < slice, for group rows (both constants where it is inlined: the sums stay in registers): x
+ * feature-major (row stride 1, feature stride BLOCK), h row-major (row stride hidden, summed over i < k) */
+INLINE void gates_slice(float acc[][4 * LANES], long group, long j0, long slice, const float *restrict x, long e,
+                        const float *restrict h, long hidden, long k, const float *restrict panel,
+                        const float *restrict bias) {
+  float part[2 * GROUP][4 * LANES];
+  for (long l = 0; l < group; l++)
 #pragma omp simd
-    for (long j = 0; j < 4 * LANES; j++) acc[l][j] = bias[j];
+    for (long j = 0; j < slice; j++) part[l][j] = bias[j0 + j];
   for (long i = 0; i < e; i++)
-    for (long l = 0; l < GROUP; l++) {
+    for (long l = 0; l < group; l++) {
       const float v = x[i * BLOCK + l];
 #pragma omp simd
-      for (long j = 0; j < 4 * LANES; j++) acc[l][j] += v * panel[i * 4 * LANES + j];
+      for (long j = 0; j < slice; j++) part[l][j] += v * panel[i * 4 * LANES + j0 + j];
     }
   panel += e * 4 * LANES;
   for (long i = 0; i < k; i++)
-    for (long l = 0; l < GROUP; l++) {
+    for (long l = 0; l < group; l++) {
       const float v = h[l * hidden + i];
 #pragma omp simd
-      for (long j = 0; j < 4 * LANES; j++) acc[l][j] += v * panel[i * 4 * LANES + j];
+      for (long j = 0; j < slice; j++) part[l][j] += v * panel[i * 4 * LANES + j0 + j];
     }
+  for (long l = 0; l < group; l++)
+#pragma omp simd
+    for (long j = 0; j < slice; j++) acc[l][j0 + j] = part[l][j];
 }
 
 /* The action embedding of BLOCK rows' inputs a into x, feature-major (e, BLOCK): LANES rows at a time
@@ -255,9 +268,9 @@ INLINE void embed_block(const float *restrict a, long f, float *restrict x, long
 
 /* The cell on one panel's accumulators, as in lstm_step: c_prev (row stride c_stride, 0: c0 for
  * every row) -> c (row stride hidden), h (row stride h_stride). */
-INLINE void cell_group(float acc[GROUP][4 * LANES], const float *c_prev, long c_stride, float *c, long hidden,
-                       float *restrict h, long h_stride) {
-  for (long l = 0; l < GROUP; l++) {
+INLINE void cell_group(float acc[][4 * LANES], long group, const float *c_prev, long c_stride, float *c,
+                       long hidden, float *restrict h, long h_stride) {
+  for (long l = 0; l < group; l++) {
     const float *cp = c_prev + l * c_stride;
 #pragma omp simd
     for (long j = 0; j < LANES; j++) {
@@ -278,15 +291,16 @@ INLINE void cell_group(float acc[GROUP][4 * LANES], const float *c_prev, long c_
  * (the scaled turn a / TURN_LIMIT, or the path features: land/model.py action_inputs); logits (r, k)
  * at logits[r * l_row + k * l_step]; c0: (hidden); panels: (hidden / LANES, e + hidden, 4 LANES); bias, bias0: (hidden / LANES,
  * 4 LANES); hidden padded, units the real count (the head reads units of h); the embedding's and the
- * head's weights as embed_actions and lstm_step take them, the first layer's as (f, e). */
-void lstm_rollout(const float *restrict actions, long a_row, long a_step, long f, float *restrict logits,
-                  long l_row,
-                  long l_step, long rows, long horizon, long e, long hidden, long units, long mid,
+ * head's weights as embed_actions and lstm_step take them, the first layer's as (f, e); by_halves: the
+ * gates two at a time (see above). */
+void lstm_rollout(long by_halves, const float *restrict actions, long a_row, long a_step, long f,
+                  float *restrict logits, long l_row, long l_step, long rows, long horizon, long e, long hidden, long units, long mid,
                   const float *restrict c0, const float *restrict panels, const float *restrict bias,
                   const float *restrict bias0, const float *restrict ew1, const float *restrict eb1,
                   const float *restrict ew2t, const float *restrict eb2, const float *restrict hw1t,
                   const float *restrict hb1, const float *restrict hw2, const float *restrict hb2) {
   const long blocks = (rows + BLOCK - 1) / BLOCK, panel = (e + hidden) * 4 * LANES;
+  const long group = by_halves ? 2 * GROUP : GROUP;
 #pragma omp parallel for schedule(static)
   for (long b = 0; b < blocks; b++) {
     const long r0 = b * BLOCK, n = rows - r0 < BLOCK ? rows - r0 : BLOCK;
@@ -303,12 +317,18 @@ void lstm_rollout(const float *restrict actions, long a_row, long a_step, long f
       else
         embed_block(&a[0][0], f, &x[0][0], e, ew1, eb1, ew2t, eb2);
       for (long u = 0; u < hidden / LANES; u++)
-        for (long g = 0; g < BLOCK; g += GROUP) {
-          float acc[GROUP][4 * LANES];  /* step 0: x alone, h0's share is in bias0 */
-          gates_group(acc, &x[0][g], e, &cur[g][0], hidden, k ? hidden : 0, panels + u * panel,
-                      (k ? bias : bias0) + u * 4 * LANES);
-          cell_group(acc, k ? &c[g][u * LANES] : c0 + u * LANES, k ? hidden : 0, &c[g][u * LANES], hidden,
-                     &next[g][u * LANES], hidden);
+        for (long g = 0; g < BLOCK; g += group) {
+          float acc[2 * GROUP][4 * LANES];  /* step 0: x alone, h0's share is in bias0 */
+          const float *pu = panels + u * panel, *bu = (k ? bias : bias0) + u * 4 * LANES;
+          if (by_halves) {  /* constant arguments in each branch: the sums stay in registers */
+            gates_slice(acc, 2 * GROUP, 0, 2 * LANES, &x[0][g], e, &cur[g][0], hidden, k ? hidden : 0, pu, bu);
+            gates_slice(acc, 2 * GROUP, 2 * LANES, 2 * LANES, &x[0][g], e, &cur[g][0], hidden, k ? hidden : 0,
+                        pu, bu);
+          } else {
+            gates_slice(acc, GROUP, 0, 4 * LANES, &x[0][g], e, &cur[g][0], hidden, k ? hidden : 0, pu, bu);
+          }
+          cell_group(acc, group, k ? &c[g][u * LANES] : c0 + u * LANES, k ? hidden : 0, &c[g][u * LANES],
+                     hidden, &next[g][u * LANES], hidden);
         }
       for (long g = 0; g < BLOCK; g += ROWS) {
         const float *hs[ROWS];

@@ -24,7 +24,7 @@ def test_path_features_follow_the_papers_path_model():
     assert torch.allclose(straight, torch.zeros(4, 4), atol=1e-6)  # straight ahead: no lag, no offset
 
 
-@pytest.mark.parametrize("fused", [True, False, ("rollout",), ("step",), ("embed", "step")])
+@pytest.mark.parametrize("fused", [True, False, ("rollout",), ("rollout_by_halves",), ("step",), ("embed", "step")])
 def test_the_planners_rollout_of_a_path_model_equals_the_model(fused):
     torch.manual_seed(0)
     model = M.DisengagementModel(M.ModelConfig(action_features="path")).eval()
@@ -32,8 +32,8 @@ def test_the_planners_rollout_of_a_path_model_equals_the_model(fused):
     actions = torch.rand(3000, 4) - 0.5
     rollout = FastRollout(model, fused)
     assert "embed" not in rollout.fused  # the stage kernel embeds scalars only; the whole rollout takes both
-    if (fused is True or (fused and "rollout" in fused)) and rollout.kernels is not None:
-        assert rollout.fused == ("rollout",)
+    if fused and rollout.kernels is not None and fused not in (("step",), ("embed", "step")):
+        assert rollout.fused == (fused if fused is not True else ("rollout",))
     with torch.no_grad():
         assert torch.allclose(rollout(h0, c0, actions, 1024), model.rollout(h0, c0, actions), atol=1e-5)
 

@@ -111,8 +111,9 @@ def test_every_build_of_the_fused_rollout_equals_the_model(march, sizes, monkeyp
     with torch.no_grad():
         for p in m.lstm.parameters():
             p.mul_(4)
-    rollout = FastRollout(m, ("rollout",))
-    assert rollout.fused == ("rollout",) and rollout.padded % lib.rollout_lanes() == 0
+    rollout, by_halves = (FastRollout(m, (stage,)) for stage in ("rollout", "rollout_by_halves"))
+    assert rollout.fused == ("rollout",) and by_halves.fused == ("rollout_by_halves",)
+    assert rollout.padded % lib.rollout_lanes() == 0
     image = torch.randint(0, 255, (1, 96, 192, 3), dtype=torch.uint8)
     with torch.inference_mode():
         h0, c0 = m.initial_state(image)
@@ -121,6 +122,7 @@ def test_every_build_of_the_fused_rollout_equals_the_model(march, sizes, monkeyp
             got = rollout(h0, c0, actions, 2048)
             assert got.shape == (n, m.config.horizon)
             np.testing.assert_allclose(got.numpy(), m.rollout(h0, c0, actions).numpy(), atol=1e-5)
+            assert torch.equal(by_halves(h0, c0, actions, 2048), got)  # each gate's sum in the same order
 
 
 def test_fused_cell_is_the_lstm_cell_over_the_whole_range():
