@@ -289,12 +289,13 @@ INLINE void cell_group(float acc[][4 * LANES], long group, const float *c_prev, 
 
 /* actions: the embedding's f inputs of (row r, step k) at actions[r * a_row + k * a_step + q], q < f
  * (the scaled turn a / TURN_LIMIT, or the path features: land/model.py action_inputs); logits (r, k)
- * at logits[r * l_row + k * l_step]; c0: (hidden); panels: (hidden / LANES, e + hidden, 4 LANES); bias, bias0: (hidden / LANES,
- * 4 LANES); hidden padded, units the real count (the head reads units of h); the embedding's and the
- * head's weights as embed_actions and lstm_step take them, the first layer's as (f, e); by_halves: the
- * gates two at a time (see above). */
+ * at logits[r * l_row + k * l_step]; c0: (hidden); panels: (hidden / LANES, e + hidden, 4 LANES);
+ * bias, bias0: (hidden / LANES, 4 LANES); hidden padded, units the real count (the head reads units
+ * of h); the embedding's and the head's weights as embed_actions and lstm_step take them, the first
+ * layer's as (f, e); by_halves: the gates two at a time (see above). */
 void lstm_rollout(long by_halves, const float *restrict actions, long a_row, long a_step, long f,
-                  float *restrict logits, long l_row, long l_step, long rows, long horizon, long e, long hidden, long units, long mid,
+                  float *restrict logits, long l_row, long l_step, long rows, long horizon, long e, long hidden,
+                  long units, long mid,
                   const float *restrict c0, const float *restrict panels, const float *restrict bias,
                   const float *restrict bias0, const float *restrict ew1, const float *restrict eb1,
                   const float *restrict ew2t, const float *restrict eb2, const float *restrict hw1t,
