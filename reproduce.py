@@ -72,6 +72,7 @@ class Scale:
     encoder: str = "patch_cnn"  # train.py --encoder of every method's image encoder (Kendall et al.'s VAE's too)
     next_round_km: float = 0.0  # Alg. 1's next round: km each seed's LaND drives, then finetune (0: none)
     next_rounds: int = 1  # how many such rounds, each driving the latest model
+    gamma: float = 50.0  # the planner's reward-weighting temperature in every drive (paper: 50)
 
 
 PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7},
@@ -98,14 +99,17 @@ def train_config(method: str, data: list[str], out: Path, s: Scale, seed: int, i
                              init=str(init) if init is not None else None)
 
 
+def planner_config(s: Scale) -> PlannerConfig:
+    return PlannerConfig(num_samples=s.num_samples, gamma=s.gamma)  # the same planner records and is tested
+
+
 def evaluate_config(policies: list[str], km: float, seed: int, out: Path, s: Scale) -> evaluate.EvaluateConfig:
-    return evaluate.EvaluateConfig(sim=True, policy=policies, km=km, seed=seed,
-                                   planner=PlannerConfig(num_samples=s.num_samples), out=str(out), overwrite=True)
+    return evaluate.EvaluateConfig(sim=True, policy=policies, km=km, seed=seed, planner=planner_config(s),
+                                   out=str(out), overwrite=True)
 
 
 def collect_config(policy: str, km: float, seed: int, out: Path, s: Scale) -> collect.CollectConfig:
-    return collect.CollectConfig(sim=True, policy=policy, km=km, seed=seed,
-                                 planner=PlannerConfig(num_samples=s.num_samples), out=str(out))
+    return collect.CollectConfig(sim=True, policy=policy, km=km, seed=seed, planner=planner_config(s), out=str(out))
 
 
 def collect_data(s: Scale, data: Path, runs: Path, fresh: bool, jobs: int = 1) -> list[str]:
@@ -225,6 +229,9 @@ class ReproduceConfig:
                                            "latest model; another N than the scale's gives the default NAME "
                                            "_roundsN",
                                      rule=flags.at_least(1), metavar="N")
+    gamma: float | None = option(None, "the planner's gamma in every drive, recording and testing (default: the "
+                                       "scale's); another than the scale's gives the default NAME _gammaG",
+                                 rule=flags.NON_NEGATIVE, metavar="G")
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     root: str = option(".", "directory under which data/, runs/, results/ are written")
     jobs: int = option(1, "worker processes for independent stages, each with cores / N torch threads (1: every "
@@ -256,13 +263,17 @@ def main(argv=None) -> int:
     other_rounds = args.next_rounds is not None and args.next_rounds != s.next_rounds
     if args.next_rounds is not None:
         s = replace(s, next_rounds=args.next_rounds)
+    other_gamma = args.gamma is not None and args.gamma != s.gamma
+    if args.gamma is not None:
+        s = replace(s, gamma=args.gamma)
     if s.next_round_km > SCENES_PER_ROUND * SCENE_LENGTH / 1000:
         return flags.fail(f"--next-round-km {s.next_round_km:g}: a round has scenes for at most "
                           f"{SCENES_PER_ROUND * SCENE_LENGTH / 1000:g} km")
     name = args.name or {"paper": "repro", "quick": "repro_quick", "tiny": "repro_tiny"}[which] + (
         f"_{args.encoder}" if args.encoder else "") + (  # another encoder's data and models, not these
         f"_next{args.next_round_km:g}km" if other_round else "") + (
-        f"_rounds{args.next_rounds}" if other_rounds else "")
+        f"_rounds{args.next_rounds}" if other_rounds else "") + (
+        f"_gamma{args.gamma:g}" if other_gamma else "")
     root = Path(args.root)
     data, runs, out = root / "data" / name, root / "runs" / name, root / "results" / name
     start, times = time.monotonic(), {}

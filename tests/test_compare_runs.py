@@ -32,3 +32,19 @@ def test_a_missing_policy_is_one_line(tmp_path, capsys):
     assert compare_runs.main(["--row", f"a={tmp_path}/a{{K}}", "--seeds", "0", "--policy", "bc"]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "no policy 'bc'" in err
+
+
+def test_two_drives_pool_and_the_policy_can_name_the_seed(tmp_path, capsys):
+    """DIR1+DIR2 pools the trajectories of two drives; {K} in --policy picks each seed's model of one
+    evaluation; --baseline '' leaves the ratio column out."""
+    for drive, metres in (("first", 30.0), ("second", 90.0)):
+        path = tmp_path / drive
+        path.mkdir()
+        rows = [{"policy": f"land (seed{k})", "trajectories_list": [{"metres": metres * (k + 1), "disengaged": True}]}
+                for k in (0, 1)]
+        (path / "results.json").write_text(json.dumps(rows))
+    assert compare_runs.main(["--row", f"pooled={tmp_path}/first+{tmp_path}/second", "--seeds", "0", "1",
+                              "--policy", "land (seed{K})", "--baseline", ""]) == 0
+    header, _, row = capsys.readouterr().out.splitlines()
+    assert "straight" not in header
+    assert row.split(" | ")[1:3] == ["60.0 (2)", "120.0 (2)"]  # (30 + 90) / 2, (60 + 180) / 2

@@ -3,7 +3,9 @@
     python tools/compare_runs.py --row "defaults=results/quick_v5_s{K}" "retrain at 1e-4=results/quick_p2500_s{K}" \
         --seeds 0 1 2 --policy "land (land_round1)"
 
-Each row's {K} is filled with every seed. For each row it prints the policy's metres per
+Each row's {K} is filled with every seed, and so is the policy's (several seeds' models driven in one
+evaluation: --policy "land (land_seed{K}_next_round)"); DIR1+DIR2 pools the trajectories of two drives
+(e.g. two stretches of validation sidewalk). For each row it prints the policy's metres per
 disengagement per seed (disengagements in brackets), the mean over seeds with its 95% interval,
 its ratio to straight ahead on the same sidewalks (worst seed, and the mean's interval) and to the
 first row. The intervals are land.metrics' bootstrap over seeds and trajectories, paired: every
@@ -26,18 +28,22 @@ class CompareConfig:
                                 "the reference", metavar="NAME=DIR")
     seeds: list[int] = option([0, 1, 2], "the seeds K")
     policy: str = option("land (land_round1)", "the row of results.json to compare (its 'policy' field)")
-    baseline: str = option("straight", "the policy each row is divided by, from the same results.json")
+    baseline: str = option("straight", "the policy each row is divided by, from the same results.json ('': none)")
 
     def validate(self) -> None:
         if not self.row or any("=" not in r for r in self.row):
             raise ValueError("give at least one --row NAME=DIR")
 
 
-def trajectories(path: Path, policy: str) -> list[dict]:
-    rows = {r["policy"]: r for r in json.loads((path / "results.json").read_text())}
-    if policy not in rows:
-        raise ValueError(f"{path}/results.json has no policy '{policy}' (it has: {', '.join(rows)})")
-    return rows[policy]["trajectories_list"]
+def trajectories(dirs: str, policy: str) -> list[dict]:
+    """The policy's trajectories in DIR, or in each of DIR1+DIR2+... pooled."""
+    pooled = []
+    for path in map(Path, dirs.split("+")):
+        rows = {r["policy"]: r for r in json.loads((path / "results.json").read_text())}
+        if policy not in rows:
+            raise ValueError(f"{path}/results.json has no policy '{policy}' (it has: {', '.join(rows)})")
+        pooled += rows[policy]["trajectories_list"]
+    return pooled
 
 
 def average(runs: list[dict]) -> float:
@@ -48,26 +54,29 @@ def main(argv=None) -> int:
     args = config.parse(CompareConfig, argv, __doc__)
     rows = [r.split("=", 1) for r in args.row]
     try:
-        runs = {name: [trajectories(Path(d.format(K=k)), args.policy) for k in args.seeds] for name, d in rows}
-        base = {name: [trajectories(Path(d.format(K=k)), args.baseline) for k in args.seeds] for name, d in rows}
+        runs = {name: [trajectories(d.format(K=k), args.policy.format(K=k)) for k in args.seeds] for name, d in rows}
+        base = {name: [trajectories(d.format(K=k), args.baseline) for k in args.seeds] for name, d in rows
+                if args.baseline}
     except (OSError, ValueError) as e:
         print(f"compare_runs.py: error: {e}", file=sys.stderr)
         return 2
     reps = {name: bootstrap_average(r) for name, r in runs.items()}  # paired: the same seeds drawn
     reference = rows[0][0]
-    print(f"| row | {' | '.join(f'seed {k}' for k in args.seeds)} | mean (95%) | / {args.baseline}: worst seed, "
-          f"mean (95%) | / {reference} (95%) |")
-    print("|---|" + "---:|" * (len(args.seeds) + 3))
+    against = f" / {args.baseline}: worst seed, mean (95%) |" if base else ""
+    print(f"| row | {' | '.join(f'seed {k}' for k in args.seeds)} | mean (95%) |{against} / {reference} (95%) |")
+    print("|---|" + "---:|" * (len(args.seeds) + 2 + bool(base)))
     for name, r in runs.items():
         per_seed = [average(t) for t in r]
-        ratios = [a / average(b) for a, b in zip(per_seed, base[name])]
-        base_reps = bootstrap_average(base[name])
         lo, hi = interval(reps[name])
-        rlo, rhi = interval(reps[name] / base_reps)
         ref = "" if name == reference else "%.2f-%.2fx" % interval(reps[name] / reps[reference])
+        ratio = ""
+        if base:
+            ratios = [a / average(b) for a, b in zip(per_seed, base[name])]
+            rlo, rhi = interval(reps[name] / bootstrap_average(base[name]))
+            ratio = (f" {min(ratios):.2f}x, {sum(per_seed) / sum(average(b) for b in base[name]):.2f}x "
+                     f"({rlo:.2f}-{rhi:.2f}x) |")
         print(f"| {name} | " + " | ".join(f"{a:.1f} ({sum(x['disengaged'] for x in t)})" for a, t in zip(per_seed, r))
-              + f" | {sum(per_seed) / len(per_seed):.1f} ({lo:.1f}-{hi:.1f}) | {min(ratios):.2f}x, "
-              f"{sum(per_seed) / sum(average(b) for b in base[name]):.2f}x ({rlo:.2f}-{rhi:.2f}x) | {ref} |")
+              + f" | {sum(per_seed) / len(per_seed):.1f} ({lo:.1f}-{hi:.1f}) |{ratio} {ref} |")
     return 0
 
 
