@@ -48,3 +48,7 @@ def test_two_drives_pool_and_the_policy_can_name_the_seed(tmp_path, capsys):
     header, _, row = capsys.readouterr().out.splitlines()
     assert "straight" not in header
     assert row.split(" | ")[1:3] == ["60.0 (2)", "120.0 (2)"]  # (30 + 90) / 2, (60 + 180) / 2
+    assert compare_runs.main(["--row", f"first={tmp_path}/first", f"other={tmp_path}/second::land (seed{{K}})",
+                              "--seeds", "1", "--policy", "land (seed0)", "--baseline", ""]) == 0
+    rows = [line.split(" | ") for line in capsys.readouterr().out.splitlines()[2:]]
+    assert rows[0][1] == "30.0 (1)" and rows[1][1] == "180.0 (1)"  # NAME=DIR::POLICY: that row's own policy

@@ -5,7 +5,7 @@
 
 Each row's {K} is filled with every seed, and so is the policy's (several seeds' models driven in one
 evaluation: --policy "land (land_seed{K}_next_round)"); DIR1+DIR2 pools the trajectories of two drives
-(e.g. two stretches of validation sidewalk). For each row it prints the policy's metres per
+(e.g. two stretches of validation sidewalk); NAME=DIR::POLICY gives that row its own policy. For each row it prints the policy's metres per
 disengagement per seed (disengagements in brackets), the mean over seeds with its 95% interval,
 its ratio to straight ahead on the same sidewalks (worst seed, and the mean's interval) and to the
 first row. The intervals are land.metrics' bootstrap over seeds and trajectories, paired: every
@@ -54,8 +54,9 @@ def main(argv=None) -> int:
     args = config.parse(CompareConfig, argv, __doc__)
     rows = [r.split("=", 1) for r in args.row]
     try:
-        runs = {name: [trajectories(d.format(K=k), args.policy.format(K=k)) for k in args.seeds] for name, d in rows}
-        base = {name: [trajectories(d.format(K=k), args.baseline) for k in args.seeds] for name, d in rows
+        rows = [(name, *(d.split("::", 1) if "::" in d else (d, args.policy))) for name, d in rows]
+        runs = {name: [trajectories(d.format(K=k), policy.format(K=k)) for k in args.seeds] for name, d, policy in rows}
+        base = {name: [trajectories(d.format(K=k), args.baseline) for k in args.seeds] for name, d, _ in rows
                 if args.baseline}
     except (OSError, ValueError) as e:
         print(f"compare_runs.py: error: {e}", file=sys.stderr)
