@@ -40,13 +40,14 @@ def test_two_drives_pool_and_the_policy_can_name_the_seed(tmp_path, capsys):
     for drive, metres in (("first", 30.0), ("second", 90.0)):
         path = tmp_path / drive
         path.mkdir()
-        rows = [{"policy": f"land (seed{k})", "trajectories_list": [{"metres": metres * (k + 1), "disengaged": True}]}
+        rows = [{"policy": f"land (seed{k})",
+                 "trajectories_list": [{"metres": metres * (k + 1), "disengaged": True, "reason": 1 + 2 * k}]}
                 for k in (0, 1)]
         (path / "results.json").write_text(json.dumps(rows))
     assert compare_runs.main(["--row", f"pooled={tmp_path}/first+{tmp_path}/second", "--seeds", "0", "1",
-                              "--policy", "land (seed{K})", "--baseline", ""]) == 0
+                              "--policy", "land (seed{K})", "--baseline", "", "--reasons"]) == 0
     header, _, row = capsys.readouterr().out.splitlines()
-    assert "straight" not in header
+    assert "straight" not in header and row.endswith("| collision 2, driveway 2 |")  # seed 0's 1s, seed 1's 3s
     assert row.split(" | ")[1:3] == ["60.0 (2)", "120.0 (2)"]  # (30 + 90) / 2, (60 + 180) / 2
     assert compare_runs.main(["--row", f"first={tmp_path}/first", f"other={tmp_path}/second::land (seed{{K}})",
                               "--seeds", "1", "--policy", "land (seed0)", "--baseline", ""]) == 0

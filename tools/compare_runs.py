@@ -19,7 +19,7 @@ from pathlib import Path
 
 from land import config
 from land.config import option
-from land.metrics import bootstrap_average, interval
+from land.metrics import bootstrap_average, interval, reason_counts
 
 
 @dataclass
@@ -28,6 +28,7 @@ class CompareConfig:
                                 "the reference", metavar="NAME=DIR")
     seeds: list[int] = option([0, 1, 2], "the seeds K")
     policy: str = option("land (land_round1)", "the row of results.json to compare (its 'policy' field)")
+    reasons: bool = option(False, "add a column: every seed's disengagements by reason, pooled")
     baseline: str = option("straight", "the policy each row is divided by, from the same results.json ('': none)")
 
     def validate(self) -> None:
@@ -50,6 +51,11 @@ def average(runs: list[dict]) -> float:
     return sum(t["metres"] for t in runs) / max(sum(t["disengaged"] for t in runs), 1)
 
 
+def failures(runs: list[dict]) -> str:
+    counts = reason_counts(t["reason"] for t in runs if t["disengaged"])
+    return ", ".join(f"{name} {n}" for name, n in counts.items() if n) or "-"
+
+
 def main(argv=None) -> int:
     args = config.parse(CompareConfig, argv, __doc__)
     rows = [r.split("=", 1) for r in args.row]
@@ -64,8 +70,9 @@ def main(argv=None) -> int:
     reps = {name: bootstrap_average(r) for name, r in runs.items()}  # paired: the same seeds drawn
     reference = rows[0][0]
     against = f" / {args.baseline}: worst seed, mean (95%) |" if base else ""
-    print(f"| row | {' | '.join(f'seed {k}' for k in args.seeds)} | mean (95%) |{against} / {reference} (95%) |")
-    print("|---|" + "---:|" * (len(args.seeds) + 2 + bool(base)))
+    why = " failures, all seeds |" if args.reasons else ""
+    print(f"| row | {' | '.join(f'seed {k}' for k in args.seeds)} | mean (95%) |{against} / {reference} (95%) |{why}")
+    print("|---|" + "---:|" * (len(args.seeds) + 2 + bool(base)) + "---|" * args.reasons)
     for name, r in runs.items():
         per_seed = [average(t) for t in r]
         lo, hi = interval(reps[name])
@@ -77,7 +84,8 @@ def main(argv=None) -> int:
             ratio = (f" {min(ratios):.2f}x, {sum(per_seed) / sum(average(b) for b in base[name]):.2f}x "
                      f"({rlo:.2f}-{rhi:.2f}x) |")
         print(f"| {name} | " + " | ".join(f"{a:.1f} ({sum(x['disengaged'] for x in t)})" for a, t in zip(per_seed, r))
-              + f" | {sum(per_seed) / len(per_seed):.1f} ({lo:.1f}-{hi:.1f}) |{ratio} {ref} |")
+              + f" | {sum(per_seed) / len(per_seed):.1f} ({lo:.1f}-{hi:.1f}) |{ratio} {ref} |"
+              + (f" {failures([t for seed in r for t in seed])} |" if args.reasons else ""))
     return 0
 
 
