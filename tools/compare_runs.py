@@ -5,11 +5,12 @@
 
 Each row's {K} is filled with every seed, and so is the policy's (several seeds' models driven in one
 evaluation: --policy "land (land_seed{K}_next_round)"); DIR1+DIR2 pools the trajectories of two drives
-(e.g. two stretches of validation sidewalk); NAME=DIR::POLICY gives that row its own policy. For each row it prints the policy's metres per
-disengagement per seed (disengagements in brackets), the mean over seeds with its 95% interval,
-its ratio to straight ahead on the same sidewalks (worst seed, and the mean's interval) and to the
-first row. The intervals are land.metrics' bootstrap over seeds and trajectories, paired: every
-row draws the same seeds in each replicate.
+(e.g. two stretches of validation sidewalk); NAME=DIR::POLICY gives that row its own policy. For each
+row it prints the policy's metres per disengagement per seed (disengagements in brackets), the mean
+over seeds with its 95% interval, its ratio to straight ahead on the same sidewalks (worst seed, and
+the mean's interval; --baseline '' leaves it out), to the first row, and with --reasons the failures.
+The intervals are land.metrics' bootstrap over seeds and trajectories, paired: every row draws the
+same seeds in each replicate.
 """
 
 import json
