@@ -73,6 +73,8 @@ class Scale:
     next_round_km: float = 0.0  # Alg. 1's next round: km each seed's LaND drives, then finetune (0: none)
     next_rounds: int = 1  # how many such rounds, each driving the latest model
     gamma: float = 50.0  # the planner's reward-weighting temperature in every drive (paper: 50)
+    land_steps: int | None = None  # each seed's LaND's first training (None: steps["land"], as the bootstrap's)
+    colour_jitter: float = 0.0  # train.py --colour-jitter of each seed's LaND trainings (0: the paper's)
 
 
 PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7},
@@ -89,11 +91,14 @@ SCALES = {"paper": PAPER, "quick": QUICK, "tiny": TINY}
 
 
 def train_config(method: str, data: list[str], out: Path, s: Scale, seed: int, init: Path | None = None,
-                 steps: int | None = None) -> train.TrainConfig:
-    steps = steps or s.steps[method]
+                 steps: int | None = None, bootstrap: bool = False) -> train.TrainConfig:
+    """A training stage; each seed's LaND (not the bootstrap's, which only records the shared data) takes
+    the scale's land_steps and colour_jitter."""
+    seeds_land = method == "land" and not bootstrap
+    steps = steps or (s.land_steps if seeds_land and s.land_steps else s.steps[method])
     return train.TrainConfig(method=method, data=data, steps=steps, batch_size=s.batch_size,
                              eval_every=max(steps // 4, 1), seed=seed, out=str(out),
-                             encoder=s.encoder,
+                             encoder=s.encoder, colour_jitter=s.colour_jitter if seeds_land else 0.0,
                              overwrite=True,  # step() runs a stage only to redo it
                              **({"rl_steps": s.rl_steps} if method == "kendall" else {}),
                              init=str(init) if init is not None else None)
@@ -120,7 +125,8 @@ def collect_data(s: Scale, data: Path, runs: Path, fresh: bool, jobs: int = 1) -
     for k, (method, km) in enumerate(s.collect_km.items()):  # each method: train on the bootstrap, collect
         model = runs / f"bootstrap_{method}"
         out = data / f"by_{method}"
-        chains.append([(train_config(method, [str(bootstrap)], model, s, seed=0), model / "model.safetensors"),
+        chains.append([(train_config(method, [str(bootstrap)], model, s, seed=0, bootstrap=True),
+                        model / "model.safetensors"),
                        (collect_config(f"{method}={model / 'model.safetensors'}", km, 30_000 + 10_000 * k, out, s),
                         out)])
         datasets.append(str(out))
@@ -232,6 +238,13 @@ class ReproduceConfig:
     gamma: float | None = option(None, "the planner's gamma in every drive, recording and testing (default: the "
                                        "scale's); another than the scale's gives the default NAME _gammaG",
                                  rule=flags.NON_NEGATIVE, metavar="G")
+    land_steps: int | None = option(None, "each seed's LaND's first training steps (default: the scale's, 8000 at "
+                                          "the paper's, as the bootstrap LaND's); the default NAME gains _stepsN",
+                                    rule=flags.at_least(1), metavar="N")
+    colour_jitter: float | None = option(None, "train.py --colour-jitter of each seed's LaND trainings (first, "
+                                               "next rounds, Table II; default 0, the paper's); the default NAME "
+                                               "gains _jitterX", rule=flags.between(0, 1, open_high=True),
+                                         metavar="X")
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     root: str = option(".", "directory under which data/, runs/, results/ are written")
     jobs: int = option(1, "worker processes for independent stages, each with cores / N torch threads (1: every "
@@ -266,6 +279,10 @@ def main(argv=None) -> int:
     other_gamma = args.gamma is not None and args.gamma != s.gamma
     if args.gamma is not None:
         s = replace(s, gamma=args.gamma)
+    if args.land_steps is not None:
+        s = replace(s, land_steps=args.land_steps)
+    if args.colour_jitter is not None:
+        s = replace(s, colour_jitter=args.colour_jitter)
     if s.next_round_km > SCENES_PER_ROUND * SCENE_LENGTH / 1000:
         return flags.fail(f"--next-round-km {s.next_round_km:g}: a round has scenes for at most "
                           f"{SCENES_PER_ROUND * SCENE_LENGTH / 1000:g} km")
@@ -273,7 +290,9 @@ def main(argv=None) -> int:
         f"_{args.encoder}" if args.encoder else "") + (  # another encoder's data and models, not these
         f"_next{args.next_round_km:g}km" if other_round else "") + (
         f"_rounds{args.next_rounds}" if other_rounds else "") + (
-        f"_gamma{args.gamma:g}" if other_gamma else "")
+        f"_gamma{args.gamma:g}" if other_gamma else "") + (
+        f"_steps{args.land_steps}" if args.land_steps else "") + (
+        f"_jitter{args.colour_jitter:g}" if args.colour_jitter else "")
     root = Path(args.root)
     data, runs, out = root / "data" / name, root / "runs" / name, root / "results" / name
     start, times = time.monotonic(), {}

@@ -174,10 +174,12 @@ def test_the_next_rounds_drive_finetune_and_give_every_method_of_a_seed_its_data
     """--next-round-km, --next-rounds: the seed's LaND drives and records on sidewalks of its own, is finetuned
     on everything plus that, and the finetuned model drives the next round; Table I drives the last model, the
     seed's baselines train on the same data, and Table II starts from that model and finetunes on that data
-    plus its own run. --gamma: every drive, recording or test, plans with it."""
+    plus its own run. --gamma: every drive, recording or test, plans with it; --land-steps and --colour-jitter:
+    the seed's LaND trainings take them, the bootstrap LaND (which records the shared data) does not."""
     assert reproduce.main(["--tiny", "--seeds", "1", "--next-round-km", "0.05", "--next-rounds", "2",
-                           "--gamma", "200", "--root", str(tmp_path)]) == 0
-    name = "repro_tiny_next0.05km_rounds2_gamma200"
+                           "--gamma", "200", "--land-steps", "70", "--colour-jitter", "0.2",
+                           "--root", str(tmp_path)]) == 0
+    name = "repro_tiny_next0.05km_rounds2_gamma200_steps70_jitter0.2"
     data, runs = tmp_path / "data" / name, tmp_path / "runs" / name
     first = runs / "land_seed0" / "model.safetensors"
     recorded, tuned = data / "next_round_seed0", runs / "land_seed0_next_round" / "model.safetensors"
@@ -205,6 +207,10 @@ def test_the_next_rounds_drive_finetune_and_give_every_method_of_a_seed_its_data
               tmp_path / "results" / name / "table1_seed0" / "results.json"]
     gammas = [(words := done(path).split())[words.index("--gamma") + 1] for path in drives]
     assert gammas == ["200.0"] * len(drives) and results["settings"]["gamma"] == 200
+    assert "--steps 70 " in done(first) and "--steps 70 " not in done(runs / "bootstrap_land" / "model.safetensors")
+    seeds_land = [first, tuned, tuned2, runs / "land_seed0_finetuned" / "model.safetensors"]
+    assert all("--colour-jitter 0.2 " in done(path) for path in seeds_land)
+    assert "--colour-jitter" not in done(runs / "bootstrap_land" / "model.safetensors")
 
 
 def test_a_next_round_longer_than_its_scenes_is_refused(tmp_path, capsys):
