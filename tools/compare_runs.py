@@ -54,7 +54,7 @@ def average(runs: list[dict]) -> float:
 
 def failures(runs: list[dict]) -> str:
     counts = reason_counts(t["reason"] for t in runs if t["disengaged"])
-    return ", ".join(f"{name} {n}" for name, n in counts.items() if n) or "-"
+    return ", ".join(f"{name} {n}" for name, n in counts.items()) or "-"  # only the reasons that occur
 
 
 def main(argv=None) -> int:
