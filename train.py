@@ -171,10 +171,13 @@ def batch_tensors(frames, starts, actions, labels, device):
 def jitter_colours(images: torch.Tensor, strength: float, generator: torch.Generator) -> torch.Tensor:
     """uint8 (B, H, W, 3) with each image's channels scaled by gains in [1 - s, 1 + s] and its
     brightness by another: the same scene under other paint and light, as the held-out palettes are."""
-    b = images.shape[0]
-    gains = 1 + strength * (2 * torch.rand(b, 1, 1, 3, generator=generator) - 1)
+    b, _, w, c = images.shape
+    gains = 1 + strength * (2 * torch.rand(b, 1, 1, c, generator=generator) - 1)
     gains = gains * (1 + strength * (2 * torch.rand(b, 1, 1, 1, generator=generator) - 1))
-    return (images.float() * gains.to(images.device)).clamp_(0, 255).to(torch.uint8)
+    # the gains laid out along a whole row (b, 1, w, c): broadcast over rows only, the product runs in long
+    # vector loops, not in loops of 3 channels (2-3x faster on a CPU; the same product to the bit)
+    row = gains.expand(b, 1, w, c).contiguous().to(images.device)
+    return images.float().mul_(row).clamp_(0, 255).to(torch.uint8)
 
 
 @torch.no_grad()

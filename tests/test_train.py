@@ -116,6 +116,11 @@ def test_mirrored_and_colour_jittered_windows_are_real_windows_of_another_world(
     ratio = jittered.float().mean((1, 2)) / images.float().mean((1, 2))  # per image and channel
     assert jittered.dtype == torch.uint8 and jittered.shape == images.shape
     assert ((ratio > 0.45) & (ratio < 1.75)).all() and ratio.std() > 0.05  # gains in [0.7, 1.3]^2, varied
+    # the same gains as the plain broadcast of one gain per image and channel, to the bit
+    g = torch.Generator().manual_seed(0)
+    gains = 1 + 0.3 * (2 * torch.rand(64, 1, 1, 3, generator=g) - 1)
+    gains = gains * (1 + 0.3 * (2 * torch.rand(64, 1, 1, 1, generator=g) - 1))
+    assert torch.equal(jittered, (images.float() * gains).clamp(0, 255).to(torch.uint8))
 
 
 def test_training_with_mirror_and_colour_jitter_runs(small_dataset, tmp_path):
