@@ -80,7 +80,8 @@ class Scale:
 PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7},
               steps={"land": 8000, "bc": 3000, "kendall": 1500}, rl_steps=10000, finetune_steps=1000,
               batch_size=64, seeds=3, table1_km=4.6, table2_km=2.6, num_samples=8192,  # test km: twice the paper's
-              next_round_km=2.0)  # docs/results.md: one round, not two (a second helped neither Table I nor II)
+              next_round_km=2.0,  # docs/results.md: one round, not two (a second helped neither Table I nor II)
+              land_steps=16000, colour_jitter=0.2)  # docs/results.md: together ahead on validation sidewalks
 QUICK = Scale(random_km=1.0, collect_km={"land": 0.3, "bc": 0.2, "kendall": 0.2},
               steps={"land": 800, "bc": 300, "kendall": 300}, rl_steps=2000, finetune_steps=150,
               batch_size=32, seeds=3, table1_km=0.3, table2_km=0.2, num_samples=1024)
@@ -238,12 +239,14 @@ class ReproduceConfig:
     gamma: float | None = option(None, "the planner's gamma in every drive, recording and testing (default: the "
                                        "scale's); another than the scale's gives the default NAME _gammaG",
                                  rule=flags.NON_NEGATIVE, metavar="G")
-    land_steps: int | None = option(None, "each seed's LaND's first training steps (default: the scale's, 8000 at "
-                                          "the paper's, as the bootstrap LaND's); the default NAME gains _stepsN",
+    land_steps: int | None = option(None, "each seed's LaND's first training steps (default: the scale's, 16000 at "
+                                          "the paper's, twice the bootstrap LaND's 8000); another N than the "
+                                          "scale's gives the default NAME _stepsN",
                                     rule=flags.at_least(1), metavar="N")
     colour_jitter: float | None = option(None, "train.py --colour-jitter of each seed's LaND trainings (first, "
-                                               "next rounds, Table II; default 0, the paper's); the default NAME "
-                                               "gains _jitterX", rule=flags.between(0, 1, open_high=True),
+                                               "next rounds, Table II; default: the scale's, 0.2 at the paper's, 0 "
+                                               "at the others and in the paper); another X than the scale's gives "
+                                               "the default NAME _jitterX", rule=flags.between(0, 1, open_high=True),
                                          metavar="X")
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     root: str = option(".", "directory under which data/, runs/, results/ are written")
@@ -279,8 +282,10 @@ def main(argv=None) -> int:
     other_gamma = args.gamma is not None and args.gamma != s.gamma
     if args.gamma is not None:
         s = replace(s, gamma=args.gamma)
+    other_steps = args.land_steps is not None and args.land_steps != s.land_steps
     if args.land_steps is not None:
         s = replace(s, land_steps=args.land_steps)
+    other_jitter = args.colour_jitter is not None and args.colour_jitter != s.colour_jitter
     if args.colour_jitter is not None:
         s = replace(s, colour_jitter=args.colour_jitter)
     if s.next_round_km > SCENES_PER_ROUND * SCENE_LENGTH / 1000:
@@ -291,8 +296,8 @@ def main(argv=None) -> int:
         f"_next{args.next_round_km:g}km" if other_round else "") + (
         f"_rounds{args.next_rounds}" if other_rounds else "") + (
         f"_gamma{args.gamma:g}" if other_gamma else "") + (
-        f"_steps{args.land_steps}" if args.land_steps else "") + (
-        f"_jitter{args.colour_jitter:g}" if args.colour_jitter else "")
+        f"_steps{args.land_steps}" if other_steps else "") + (
+        f"_jitter{args.colour_jitter:g}" if other_jitter else "")
     root = Path(args.root)
     data, runs, out = root / "data" / name, root / "runs" / name, root / "results" / name
     start, times = time.monotonic(), {}

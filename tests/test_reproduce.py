@@ -91,6 +91,17 @@ def test_a_redone_stage_replaces_its_own_run_and_results(small_dataset, tmp_path
         (where / "table.md").write_text("stale")
 
 
+def test_the_paper_scale_trains_each_seeds_land_longer_and_jittered_but_not_the_bootstrap(tmp_path):
+    """docs/results.md's decision: 16000 steps and colour jitter 0.2 for each seed's LaND; the bootstrap
+    LaND, which records the shared data, keeps the paper's 8000 steps and no jitter."""
+    seeds = reproduce.train_config("land", ["d"], tmp_path, reproduce.PAPER, seed=1)
+    bootstrap = reproduce.train_config("land", ["d"], tmp_path, reproduce.PAPER, seed=0, bootstrap=True)
+    bc = reproduce.train_config("bc", ["d"], tmp_path, reproduce.PAPER, seed=1)
+    assert (seeds.steps, seeds.colour_jitter) == (16000, 0.2)
+    assert (bootstrap.steps, bootstrap.colour_jitter) == (8000, 0.0)
+    assert (bc.steps, bc.colour_jitter) == (3000, 0.0)
+
+
 def fake_stages(monkeypatch, seen: list) -> None:
     """collect, train and evaluate's run(config) record their config and run nothing; each config's
     printed command line, parsed by the script's own parser, gives that config back."""
