@@ -1,6 +1,6 @@
 """Section IV of the paper in the simulator: Table I, Fig. 7 and Table II, with both baselines.
 
-    python reproduce.py            # the paper's scale: 17.4 km of data, 3 training seeds (1.2-1.7 h on 2 CPU cores)
+    python reproduce.py            # the paper's scale: 17.4 km of data, 3 training seeds (about 2 h on 2 CPU cores)
     python reproduce.py --quick    # the same, small: checks the pipeline (11 min; too small for LaND to learn)
 
 1. Data, shared by every method (about 17.4 km, as the paper's): a uniformly random policy

@@ -31,7 +31,8 @@ from land.data import load
 from land.windows import Windows, split_by_stretch
 
 
-def training_rates(frames, batches: list[int], rounds: int, steps: int, encoder: str = "patch_cnn") -> dict:
+def training_rates(frames, batches: list[int], rounds: int, steps: int, encoder: str = "patch_cnn",
+                   colour_jitter: float = 0.0) -> dict:
     """Samples/s of train.py's fit_land (no holdout evaluation) at each batch size: {batch: [rate per
     round]}, the batch sizes in turn each round (a load spike then hits them alike), after one warm-up
     round."""
@@ -40,7 +41,8 @@ def training_rates(frames, batches: list[int], rounds: int, steps: int, encoder:
     rates = {b: [] for b in batches}
     for r in range(rounds + 1):
         for b in batches:
-            cfg = train.TrainConfig(batch_size=b, steps=steps, device="cpu", encoder=encoder)
+            cfg = train.TrainConfig(batch_size=b, steps=steps, device="cpu", encoder=encoder,
+                                    colour_jitter=colour_jitter)
             torch.manual_seed(0)
             model, _ = train.build_model(cfg, "cpu")
             with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):  # tqdm
@@ -72,6 +74,8 @@ def main() -> None:
     p.add_argument("--data", nargs="+", help="datasets to use (default: record 1 km of random driving)")
     p.add_argument("--encoders", nargs="+", default=["patch_cnn"], choices=("patch_cnn", "small_cnn"),
                    help="encoders to time, in turn each round (the ratio is the figure to quote)")
+    p.add_argument("--colour-jitter", type=float, default=0.0,
+                   help="train.py --colour-jitter (0: train.py's default; 0.2: reproduce.py's paper scale)")
     args = p.parse_args()
     print(describe("torch", "numpy"), f"; torch threads {torch.get_num_threads()}")
     with tempfile.TemporaryDirectory() as tmp:
@@ -83,8 +87,10 @@ def main() -> None:
     rates = {e: [] for e in args.encoders}
     for _ in range(args.rounds):  # the encoders interleaved, so that the machine's drift hits them alike
         for e in args.encoders:
-            rates[e] += training_rates(frames, [args.batch_size], 1, args.steps, e)[args.batch_size]
-    print(f"{len(frames)} frames in memory, batch {args.batch_size}, {args.steps} steps a run")
+            rates[e] += training_rates(frames, [args.batch_size], 1, args.steps, e,
+                                       args.colour_jitter)[args.batch_size]
+    print(f"{len(frames)} frames in memory, batch {args.batch_size}, {args.steps} steps a run, "
+          f"colour jitter {args.colour_jitter:g}")
     for e, runs in rates.items():
         rate = statistics.median(runs)
         shown = ", ".join(f"{x:.0f}" for x in runs)
