@@ -273,31 +273,18 @@ def main(argv=None) -> int:
         s = replace(s, seeds=args.seeds)
     if args.encoder is not None:
         s = replace(s, encoder=args.encoder)
-    other_round = args.next_round_km is not None and args.next_round_km != s.next_round_km
-    if args.next_round_km is not None:
-        s = replace(s, next_round_km=args.next_round_km)
-    other_rounds = args.next_rounds is not None and args.next_rounds != s.next_rounds
-    if args.next_rounds is not None:
-        s = replace(s, next_rounds=args.next_rounds)
-    other_gamma = args.gamma is not None and args.gamma != s.gamma
-    if args.gamma is not None:
-        s = replace(s, gamma=args.gamma)
-    other_steps = args.land_steps is not None and args.land_steps != s.land_steps
-    if args.land_steps is not None:
-        s = replace(s, land_steps=args.land_steps)
-    other_jitter = args.colour_jitter is not None and args.colour_jitter != s.colour_jitter
-    if args.colour_jitter is not None:
-        s = replace(s, colour_jitter=args.colour_jitter)
+    named = ""  # a flag that sets another value than the scale's names the run: its data and models are not these
+    for field, label in (("next_round_km", "_next{:g}km"), ("next_rounds", "_rounds{}"), ("gamma", "_gamma{:g}"),
+                         ("land_steps", "_steps{}"), ("colour_jitter", "_jitter{:g}")):
+        value = getattr(args, field)
+        if value is not None and value != getattr(s, field):
+            named += label.format(value)
+            s = replace(s, **{field: value})
     if s.next_round_km > SCENES_PER_ROUND * SCENE_LENGTH / 1000:
         return flags.fail(f"--next-round-km {s.next_round_km:g}: a round has scenes for at most "
                           f"{SCENES_PER_ROUND * SCENE_LENGTH / 1000:g} km")
     name = args.name or {"paper": "repro", "quick": "repro_quick", "tiny": "repro_tiny"}[which] + (
-        f"_{args.encoder}" if args.encoder else "") + (  # another encoder's data and models, not these
-        f"_next{args.next_round_km:g}km" if other_round else "") + (
-        f"_rounds{args.next_rounds}" if other_rounds else "") + (
-        f"_gamma{args.gamma:g}" if other_gamma else "") + (
-        f"_steps{args.land_steps}" if other_steps else "") + (
-        f"_jitter{args.colour_jitter:g}" if other_jitter else "")
+        f"_{args.encoder}" if args.encoder else "") + named
     root = Path(args.root)
     data, runs, out = root / "data" / name, root / "runs" / name, root / "results" / name
     start, times = time.monotonic(), {}
