@@ -175,7 +175,8 @@ def jitter_colours(images: torch.Tensor, strength: float, generator: torch.Gener
     gains = 1 + strength * (2 * torch.rand(b, 1, 1, c, generator=generator) - 1)
     gains = gains * (1 + strength * (2 * torch.rand(b, 1, 1, 1, generator=generator) - 1))
     # the gains laid out along a whole row (b, 1, w, c): broadcast over rows only, the product runs in long
-    # vector loops, not in loops of 3 channels (2-3x faster on a CPU; the same product to the bit)
+    # vector loops, not in loops of 3 channels (the same product to the bit; jittered training 1.22x on a Zen 3,
+    # benchmarks/README.md)
     row = gains.expand(b, 1, w, c).contiguous().to(images.device)
     return images.float().mul_(row).clamp_(0, 255).to(torch.uint8)
 
