@@ -248,6 +248,10 @@ class ReproduceConfig:
                                                "at the others and in the paper); another X than the scale's gives "
                                                "the default NAME _jitterX", rule=flags.between(0, 1, open_high=True),
                                          metavar="X")
+    table2_km: float | None = option(None, "km of new sidewalk each seed's LaND drives in Table II, before and after "
+                                           "finetuning (default: the scale's, 2.6 at the paper's, twice the paper's "
+                                           "1.3); another KM than the scale's gives the default NAME _table2KMkm",
+                                     rule=flags.POSITIVE, metavar="KM")
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     root: str = option(".", "directory under which data/, runs/, results/ are written")
     jobs: int = option(1, "worker processes for independent stages, each with cores / N torch threads (1: every "
@@ -275,7 +279,7 @@ def main(argv=None) -> int:
         s = replace(s, encoder=args.encoder)
     named = ""  # a flag that sets another value than the scale's names the run: its data and models are not these
     for field, label in (("next_round_km", "_next{:g}km"), ("next_rounds", "_rounds{}"), ("gamma", "_gamma{:g}"),
-                         ("land_steps", "_steps{}"), ("colour_jitter", "_jitter{:g}")):
+                         ("land_steps", "_steps{}"), ("colour_jitter", "_jitter{:g}"), ("table2_km", "_table2{:g}km")):
         value = getattr(args, field)
         if value is not None and value != getattr(s, field):
             named += label.format(value)

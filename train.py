@@ -70,6 +70,10 @@ class TrainConfig:
     mirror: bool = option(False, "land only: mirror half the training windows (image flipped left-right, heading "
                                  "changes negated), so that which side is safe must be read from the image, not "
                                  "from the turns' statistics")
+    newest_share: float = option(0.0, "land only: share of every minibatch drawn from the last --data dataset (the "
+                                      "newest run, e.g. Table II's), half of it with a disengagement as the rest; "
+                                      "that dataset is then not held out (0 = every window alike, the paper's "
+                                      "aggregation)", rule=flags.between(0, 1))
     l2: float = option(1e-2, "L2 weight on kernels, as the original: l2 * mean_k 0.5 * mean(W_k^2)",
                        rule=flags.NON_NEGATIVE)
     holdout: float = option(0.1, "fraction of stretches held out for evaluation",
@@ -252,8 +256,12 @@ def loop(steps: int, batch_size: int, update, evaluate_fn, eval_every: int, desc
 def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dict:
     """Eq. 1 on padded, balanced windows (land/windows.py), plus the original's L2 on kernels."""
     cfg.horizon = model.config.horizon  # a finetuned model keeps its own
+    if cfg.newest_share:  # the newest run's few disengagements are the point of finetuning on it: all train
+        newest = frames.source == frames.source.max()
+        train_mask, hold_mask = train_mask | newest, hold_mask & ~newest
     train_w = Windows.of(frames, cfg.horizon, train_mask)
     hold_w = Windows.of(frames, cfg.horizon, hold_mask)
+    focus = (frames.source[train_w.starts] == frames.source.max()) if cfg.newest_share else None
     if not train_w.positive.any():
         raise DatasetError("every disengagement landed in the holdout split: record more data")
     pad = frames.turn[train_mask]  # padding actions are drawn from the (training) dataset's actions
@@ -265,7 +273,7 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
     net = data_parallel(model)
 
     def update() -> float:
-        idx, acts, labels = train_w.build(frames, train_w.balanced(cfg.batch_size, rng), rng, pad)
+        idx, acts, labels = train_w.build(frames, train_w.balanced(cfg.batch_size, rng, focus, cfg.newest_share), rng, pad)
         images, acts, labels = batch_tensors(frames, idx, acts, labels, device)
         if cfg.colour_jitter:
             images = jitter_colours(images, cfg.colour_jitter, jitter)

@@ -57,11 +57,20 @@ class Windows:
         labels = self.ended[starts][:, None] & (idx >= end - 1)  # d = 1 from the disengagement on
         return starts, actions.astype(np.float32), labels.astype(np.float32)
 
-    def balanced(self, batch_size: int, rng: np.random.Generator) -> np.ndarray:
-        """Window starts, half with a disengagement and half without (eq. 1's minibatches)."""
-        pos, neg = self.starts[self.positive], self.starts[~self.positive]
+    def balanced(self, batch_size: int, rng: np.random.Generator, focus: np.ndarray | None = None,
+                 share: float = 0.0) -> np.ndarray:
+        """Window starts, half with a disengagement and half without (eq. 1's minibatches); with a focus
+        mask over the starts, a share of each half comes from the focus windows (where it has some)."""
         k = batch_size // 2
-        return np.concatenate([rng.choice(pos, k), rng.choice(neg, batch_size - k)])
+        if focus is None or not share:
+            pos, neg = self.starts[self.positive], self.starts[~self.positive]
+            return np.concatenate([rng.choice(pos, k), rng.choice(neg, batch_size - k)])
+        parts = []
+        for kind, n in ((self.positive, k), (~self.positive, batch_size - k)):
+            inside, rest = self.starts[kind & focus], self.starts[kind & ~focus]
+            m = round(n * share) if len(inside) and len(rest) else (n if len(inside) else 0)
+            parts += [rng.choice(inside, m), rng.choice(rest, n - m)]
+        return np.concatenate(parts)
 
 
 def split_by_stretch(frames: Frames, holdout: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

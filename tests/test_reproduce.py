@@ -186,11 +186,12 @@ def test_the_next_rounds_drive_finetune_and_give_every_method_of_a_seed_its_data
     on everything plus that, and the finetuned model drives the next round; Table I drives the last model, the
     seed's baselines train on the same data, and Table II starts from that model and finetunes on that data
     plus its own run. --gamma: every drive, recording or test, plans with it; --land-steps and --colour-jitter:
-    the seed's LaND trainings take them, the bootstrap LaND (which records the shared data) does not."""
+    the seed's LaND trainings take them, the bootstrap LaND (which records the shared data) does not.
+    --table2-km: both of Table II's drives take it, Table I's do not."""
     assert reproduce.main(["--tiny", "--seeds", "1", "--next-round-km", "0.05", "--next-rounds", "2",
-                           "--gamma", "200", "--land-steps", "70", "--colour-jitter", "0.2",
+                           "--gamma", "200", "--land-steps", "70", "--colour-jitter", "0.2", "--table2-km", "0.1",
                            "--root", str(tmp_path)]) == 0
-    name = "repro_tiny_next0.05km_rounds2_gamma200_steps70_jitter0.2"
+    name = "repro_tiny_next0.05km_rounds2_gamma200_steps70_jitter0.2_table20.1km"
     data, runs = tmp_path / "data" / name, tmp_path / "runs" / name
     first = runs / "land_seed0" / "model.safetensors"
     recorded, tuned = data / "next_round_seed0", runs / "land_seed0_next_round" / "model.safetensors"
@@ -214,6 +215,10 @@ def test_the_next_rounds_drive_finetune_and_give_every_method_of_a_seed_its_data
     table2 = done(runs / "land_seed0_finetuned" / "model.safetensors")
     assert f"--init {tuned2}" in table2 and str(recorded2) in table2
     assert f"land={tuned2}" in done(data / "table2_seed0")
+    after = tmp_path / "results" / name / "table2_seed0" / "results.json"
+    assert "--km 0.1 " in done(data / "table2_seed0") and "--km 0.1 " in done(after)
+    assert "--km 0.1 " not in done(tmp_path / "results" / name / "table1_seed0" / "results.json")
+    assert results["settings"]["table2_km"] == 0.1
     drives = [recorded, recorded2, data / "random", data / "by_land", data / "table2_seed0",
               tmp_path / "results" / name / "table1_seed0" / "results.json"]
     gammas = [(words := done(path).split())[words.index("--gamma") + 1] for path in drives]

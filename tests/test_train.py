@@ -42,6 +42,17 @@ def test_finetuning_starts_from_the_checkpoint(small_dataset, small_checkpoint, 
     assert max(diffs) < 1e-2  # one small step away from the checkpoint, not a fresh initialisation
 
 
+def test_finetuning_can_weigh_the_newest_run_more(small_dataset, small_checkpoint, tmp_path):
+    newest = tmp_path / "newest"  # a copy stands in for a new run: the last --data is the newest
+    shutil.copytree(small_dataset, newest)
+    out = tmp_path / "ft"
+    assert train.main(["--data", str(small_dataset), str(newest), "--init", str(small_checkpoint), "--steps", "2",
+                       "--eval-every", "2", "--newest-share", "0.5", "--out", str(out)]) == 0
+    _, meta = M.load(out / "model.safetensors")
+    assert meta["train_config"]["newest_share"] == 0.5
+    assert meta["metrics"]["holdout_windows"] > 0  # the older data still holds some out
+
+
 def test_mobilenet_v2_is_one_flag_away():
     m = M.DisengagementModel(M.ModelConfig(encoder="mobilenet_v2"))
     out = m(torch.randint(0, 255, (1, 96, 192, 3), dtype=torch.uint8), torch.zeros(1, 4))

@@ -55,6 +55,21 @@ def test_balanced_batches_are_half_disengagement_windows():
     assert w.positive.mean() < 0.1  # while they are rare in the data
 
 
+def test_a_focus_share_of_each_half_comes_from_the_focus_windows():
+    f = _frames([40, 40, 40, 40], [True, False, True, True])
+    w = Windows.of(f, horizon=4)
+    focus = f.stretch[w.starts] == 3  # one stretch of four, as a newest run is a small part of the data
+    starts = w.balanced(64, np.random.default_rng(0), focus, share=0.25)
+    positive, focused = dict(zip(w.starts, w.positive)), dict(zip(w.starts, focus))
+    assert sum(positive[s] for s in starts) == 32  # still half with a disengagement
+    assert sum(positive[s] and focused[s] for s in starts) == 8  # a quarter of them from the focus
+    assert sum(not positive[s] and focused[s] for s in starts) == 8  # and a quarter of the rest
+    assert np.array_equal(w.balanced(64, np.random.default_rng(0), focus, share=0.0),
+                          w.balanced(64, np.random.default_rng(0)))  # share 0 is the paper's sampling, draw for draw
+    only = w.balanced(64, np.random.default_rng(0), f.stretch[w.starts] == 1, share=0.5)  # no focus positives
+    assert sum(positive[s] for s in only) == 32
+
+
 def test_holdout_keeps_whole_stretches_apart():
     f = _frames([10] * 30, [True] * 30)
     train, hold = split_by_stretch(f, 0.2, seed=1)
