@@ -1,0 +1,22 @@
+#!/bin/bash
+# Table II's finetuning on validation sidewalks (scenes 302000 on): each seed's final LaND of the Zen 5
+# run drives KM (recorded), is finetuned 1000 steps of 64 (jitter 0.2, as reproduce.py) on everything
+# plus that run with --newest-share S, and drives the same KM again. Run from /work/main.
+# usage: val_t2.sh SEED "SHARES" KM
+set -e
+K=$1; SHARES=$2; KM=$3
+R=/work/repro_wt; N=repro_zen5; V=/work/main/results/val_table2; PY=/work/main/.venv/bin/python
+export HF_HUB_OFFLINE=1 OMP_NUM_THREADS=1
+M=$R/runs/$N/land_seed${K}_next_round/model.safetensors
+DATA="$R/data/$N/random $R/data/$N/by_land $R/data/$N/by_bc $R/data/$N/by_kendall $R/data/$N/next_round_seed$K"
+REC=/work/main/data/val_table2/seed$K
+mkdir -p $V
+[ -d $REC ] || $PY collect.py --sim --policy land=$M --km $KM --seed 302000 --out $REC > $V/collect_seed$K.log 2>&1
+for S in $SHARES; do
+  T=/work/main/runs/val_table2/share${S}_seed$K
+  [ -f $T/model.safetensors ] || $PY train.py --data $DATA $REC --init $M --steps 1000 --batch-size 64 --eval-every 250 \
+      --seed $K --colour-jitter 0.2 --newest-share $S --out $T --overwrite > $V/train_share${S}_seed$K.log 2>&1
+  [ -f $V/share${S}_seed$K/results.json ] || $PY evaluate.py --sim --policy land=$T/model.safetensors --km $KM \
+      --seed 302000 --out $V/share${S}_seed$K --overwrite > $V/eval_share${S}_seed$K.log 2>&1
+done
+echo done seed $K
