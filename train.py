@@ -273,7 +273,8 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
     net = data_parallel(model)
 
     def update() -> float:
-        idx, acts, labels = train_w.build(frames, train_w.balanced(cfg.batch_size, rng, focus, cfg.newest_share), rng, pad)
+        starts = train_w.balanced(cfg.batch_size, rng, focus, cfg.newest_share)
+        idx, acts, labels = train_w.build(frames, starts, rng, pad)
         images, acts, labels = batch_tensors(frames, idx, acts, labels, device)
         if cfg.colour_jitter:
             images = jitter_colours(images, cfg.colour_jitter, jitter)
