@@ -18,9 +18,10 @@
 
 Writes results/NAME/: results.json, table1.md, table2.md, fig7.png, and the times. Every stage is
 one of the project's scripts, run in-process (its command line is printed); a stage whose output
-exists is skipped, so an interrupted run resumes. --jobs N runs independent stages (the methods'
-bootstrap chains, every seed and method's training, the evaluations, each seed's Table II) in N
-worker processes, each with cores / N of torch's threads.
+exists is skipped, so an interrupted run resumes. --jobs N runs the stages in N worker processes,
+each with cores / N of torch's threads, every stage as soon as the stages it needs have finished
+(a seed's Table II drives while the next seed trains); the times saved are each part's stages'
+minutes, summed over the workers, and the wall clock's.
 """
 
 import json
@@ -39,7 +40,7 @@ from land import model as M
 from land.config import option
 from land.metrics import bootstrap_average, interval
 from land.planner import PlannerConfig
-from land.stages import run_chains, step
+from land.stages import Task, run_graph
 from sim2d import TEST_SEED_BASE
 from sim2d.scene import SCENE_LENGTH
 
@@ -118,21 +119,18 @@ def collect_config(policy: str, km: float, seed: int, out: Path, s: Scale) -> co
     return collect.CollectConfig(sim=True, policy=policy, km=km, seed=seed, planner=planner_config(s), out=str(out))
 
 
-def collect_data(s: Scale, data: Path, runs: Path, fresh: bool, jobs: int = 1) -> list[str]:
-    """Step 1: the shared dataset."""
+def collect_data(s: Scale, data: Path, runs: Path) -> tuple[list[Task], list[str]]:
+    """Step 1, the shared dataset: its stages and the datasets they write."""
     bootstrap = data / "random"
-    step(collect_config("random", s.random_km, 1000, bootstrap, s), bootstrap, fresh)
-    chains, datasets = [], [str(bootstrap)]
+    tasks, datasets = [Task(collect_config("random", s.random_km, 1000, bootstrap, s), bootstrap)], [str(bootstrap)]
     for k, (method, km) in enumerate(s.collect_km.items()):  # each method: train on the bootstrap, collect
-        model = runs / f"bootstrap_{method}"
+        model = runs / f"bootstrap_{method}" / "model.safetensors"
         out = data / f"by_{method}"
-        chains.append([(train_config(method, [str(bootstrap)], model, s, seed=0, bootstrap=True),
-                        model / "model.safetensors"),
-                       (collect_config(f"{method}={model / 'model.safetensors'}", km, 30_000 + 10_000 * k, out, s),
-                        out)])
+        tasks += [Task(train_config(method, [str(bootstrap)], model.parent, s, seed=0, bootstrap=True), model,
+                       (bootstrap,)),
+                  Task(collect_config(f"{method}={model}", km, 30_000 + 10_000 * k, out, s), out, (model,))]
         datasets.append(str(out))
-    run_chains(chains, fresh, jobs)
-    return datasets
+    return tasks, datasets
 
 
 def mean_std(values: list[float]) -> tuple[float, float]:
@@ -254,8 +252,9 @@ class ReproduceConfig:
                                      rule=flags.POSITIVE, metavar="KM")
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     root: str = option(".", "directory under which data/, runs/, results/ are written")
-    jobs: int = option(1, "worker processes for independent stages, each with cores / N torch threads (1: every "
-                          "stage in turn in this process)", rule=flags.at_least(1))
+
+    jobs: int = option(1, "worker processes, each with cores / N torch threads, each taking the next stage whose "
+                          "inputs are ready (1: every stage in turn in this process)", rule=flags.at_least(1))
     report: str | None = option(None, "only rebuild table1.md, table2.md and fig7.png from RESULTS_DIR/results.json "
                                       "(a finished run), e.g. after the tables gained a column",
                                 metavar="RESULTS_DIR")
@@ -291,78 +290,82 @@ def main(argv=None) -> int:
         f"_{args.encoder}" if args.encoder else "") + named
     root = Path(args.root)
     data, runs, out = root / "data" / name, root / "runs" / name, root / "results" / name
-    start, times = time.monotonic(), {}
+    start = time.monotonic()
 
-    datasets = collect_data(s, data, runs, args.fresh, args.jobs)
-    times["data_min"] = (time.monotonic() - start) / 60
-    results = {"scale": which, "settings": asdict(s), "datasets": datasets, "table1": {}, "table2": []}
+    # Every stage is a task that runs once the stages it needs have finished, in --jobs workers: a
+    # seed's Table II drives while another seed trains. Listed long first (run_graph's order).
+    phases = {}  # the stages' outputs, by the part of the run they belong to (for the times)
+    phases["data"], datasets = collect_data(s, data, runs)
     lands = [runs / f"land_seed{seed}" / "model.safetensors" for seed in range(s.seeds)]  # each seed's final LaND
     data_of = [datasets] * s.seeds  # what each seed's models train on
+    training = []
     if s.next_round_km:  # Alg. 1's next rounds, each seed: train LaND; then drive the latest model and record,
-        chains = []      # finetune on everything so far; repeat
-        for seed, first in enumerate(lands):
-            chain = [(train_config("land", datasets, first.parent, s, seed), first)]
+        for seed, first in enumerate(lands):  # finetune on everything so far; repeat
+            training.append(Task(train_config("land", datasets, first.parent, s, seed), first,
+                                 tuple(map(Path, datasets))))
             for r in range(s.next_rounds):
                 suffix = str(r + 1) if r else ""  # the first round's names predate the loop
                 recorded, tuned = data / f"next_round{suffix}_seed{seed}", runs / f"land_seed{seed}_next_round{suffix}"
-                chain += [(collect_config(f"land={lands[seed]}", s.next_round_km, next_round_scene(seed, r), recorded,
-                                          s), recorded),
-                          (train_config("land", data_of[seed] + [str(recorded)], tuned, s, seed, init=lands[seed],
-                                        steps=s.finetune_steps), tuned / "model.safetensors")]
+                training += [Task(collect_config(f"land={lands[seed]}", s.next_round_km, next_round_scene(seed, r),
+                                                 recorded, s), recorded, (lands[seed],)),
+                             Task(train_config("land", data_of[seed] + [str(recorded)], tuned, s, seed,
+                                               init=lands[seed], steps=s.finetune_steps),
+                                  tuned / "model.safetensors", (recorded,))]
                 lands[seed], data_of[seed] = tuned / "model.safetensors", data_of[seed] + [str(recorded)]
-            chains.append(chain)
-        run_chains(chains, args.fresh, args.jobs)
-    methods = ("bc", "kendall") if s.next_round_km else ("land", "bc", "kendall")
-    run_chains([[(train_config(method, data_of[seed], runs / f"{method}_seed{seed}", s, seed),
-                  runs / f"{method}_seed{seed}" / "model.safetensors")]
-                for seed in range(s.seeds) for method in methods], args.fresh, args.jobs)
-    times["training_min"] = (time.monotonic() - start) / 60 - times["data_min"]
+    methods = ("kendall", "bc") if s.next_round_km else ("land", "kendall", "bc")  # the longest first
+    training += [Task(train_config(method, data_of[seed], runs / f"{method}_seed{seed}", s, seed),
+                      runs / f"{method}_seed{seed}" / "model.safetensors", tuple(map(Path, data_of[seed])))
+                 for method in methods for seed in range(s.seeds)]
+    phases["training"] = training
 
-    t = time.monotonic()
-    chains = []  # Table I, Fig. 7: each seed's three models; then straight ahead, issue 3's reference
+    phases["table2"] = []  # Table II, each seed: drive and record, finetune, drive again
     for seed in range(s.seeds):
-        policies = [f"land={lands[seed]}"] + [f"{m}={runs / f'{m}_seed{seed}' / 'model.safetensors'}"
-                                              for m in ("bc", "kendall")]
+        recorded = data / f"table2_seed{seed}"
+        tuned = runs / f"land_seed{seed}_finetuned" / "model.safetensors"
+        where = out / f"table2_seed{seed}"
+        # Alg. 1 aggregates: finetune on everything so far plus the new run. (On the new run alone, its
+        # few disengagements fill half of every batch and the model overfits them: README, Table II.)
+        phases["table2"] += [
+            Task(collect_config(f"land={lands[seed]}", s.table2_km, TABLE2_SEED, recorded, s), recorded,
+                 (lands[seed],)),
+            Task(train_config("land", data_of[seed] + [str(recorded)], tuned.parent, s, seed, init=lands[seed],
+                              steps=s.finetune_steps), tuned, (recorded,)),
+            Task(evaluate_config([f"land={tuned}"], s.table2_km, TABLE2_SEED, where, s), where / "results.json",
+                 (tuned,))]
+
+    phases["table1"] = []  # Table I, Fig. 7: each seed's three models; then straight ahead, issue 3's reference
+    for seed in range(s.seeds):
+        models = [lands[seed]] + [runs / f"{m}_seed{seed}" / "model.safetensors" for m in ("bc", "kendall")]
+        policies = [f"{m}={path}" for m, path in zip(("land", "bc", "kendall"), models)]
         where = out / f"table1_seed{seed}"
-        chains.append([(evaluate_config(policies, s.table1_km, TEST_SEED_BASE, where, s), where / "results.json")])
-    straight = out / "table1_straight"  # one run: the policy has nothing to train
-    chains.append([(evaluate_config(["straight"], s.table1_km, TEST_SEED_BASE, straight, s),
-                    straight / "results.json")])
-    run_chains(chains, args.fresh, args.jobs)
+        phases["table1"].append(Task(evaluate_config(policies, s.table1_km, TEST_SEED_BASE, where, s),
+                                     where / "results.json", tuple(models)))
+    straight = out / "table1_straight"  # one run: the policy has nothing to train; it fills a core at the start
+    phases["table1"].append(Task(evaluate_config(["straight"], s.table1_km, TEST_SEED_BASE, straight, s),
+                                 straight / "results.json"))
+
+    seconds = run_graph([t for tasks in phases.values() for t in tasks], args.fresh, args.jobs)
+    times = {f"{phase}_min": sum(seconds[t.output] for t in tasks) / 60 for phase, tasks in phases.items()}
+    times["total_min"] = (time.monotonic() - start) / 60  # the wall clock; the phases' stages overlap in it
+
+    results = {"scale": which, "settings": asdict(s), "datasets": datasets, "table1": {}, "table2": [],
+               "jobs": args.jobs}
     for seed in range(s.seeds):
         for method, r in zip(("land", "bc", "kendall"),
                              json.loads((out / f"table1_seed{seed}" / "results.json").read_text())):
             results["table1"].setdefault(method, []).append(r)
-    [results["straight"]] = json.loads((straight / "results.json").read_text())
-    times["table1_min"] = (time.monotonic() - t) / 60
-
-    t = time.monotonic()
-    chains = []  # Table II, each seed: drive and record, finetune, drive again
-    for seed in range(s.seeds):
-        land = lands[seed]
-        recorded = data / f"table2_seed{seed}"
-        tuned = runs / f"land_seed{seed}_finetuned"
-        where = out / f"table2_seed{seed}"
-        # Alg. 1 aggregates: finetune on everything so far plus the new run. (On the new run alone, its
-        # few disengagements fill half of every batch and the model overfits them: README, Table II.)
-        chains.append([(collect_config(f"land={land}", s.table2_km, TABLE2_SEED, recorded, s), recorded),
-                       (train_config("land", data_of[seed] + [str(recorded)], tuned, s, seed, init=land,
-                                     steps=s.finetune_steps), tuned / "model.safetensors"),
-                       (evaluate_config([f"land={tuned / 'model.safetensors'}"], s.table2_km, TABLE2_SEED, where, s),
-                        where / "results.json")])
-    run_chains(chains, args.fresh, args.jobs)
-    for seed in range(s.seeds):
         [before] = report.from_datasets([str(data / f"table2_seed{seed}")])
         [after] = json.loads((out / f"table2_seed{seed}" / "results.json").read_text())
         results["table2"].append({"before": before, "after": after})
-    times["table2_min"] = (time.monotonic() - t) / 60
-    times["total_min"] = (time.monotonic() - start) / 60
+    [results["straight"]] = json.loads((straight / "results.json").read_text())
 
     results["times"] = times
     out.mkdir(parents=True, exist_ok=True)
     (out / "results.json").write_text(json.dumps(results, indent=1))
     write_report(results, s, out)
-    print("times (min): " + ", ".join(f"{k} {v:.1f}" for k, v in times.items()))
+    print("stage times (min, summed over the workers): " + ", ".join(f"{k[:-4]} {v:.1f}" for k, v in times.items()
+                                                                  if k != "total_min")
+          + f"; {times['total_min']:.1f} min on the wall clock with --jobs {args.jobs}")
     return 0
 
 

@@ -1,14 +1,16 @@
 """The stage scripts run in-process, as algorithm1.py, reproduce.py and the studies in tools/ chain
 them: step() runs one, given its config (collect.CollectConfig, train.TrainConfig ...: script.run(config)),
-unless it finished before; run_chains() runs independent chains of stages in worker processes;
-SEED_STRIDE is how far a run's --seed moves the scenes it drives."""
+unless it finished before; run_graph() runs stages in worker processes, each once the stages it needs
+have finished (run_chains(): independent chains of them); SEED_STRIDE is how far a run's --seed moves
+the scenes it drives."""
 
 import importlib
 import os
 import shlex
 import shutil
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -17,18 +19,19 @@ from . import config
 SEED_STRIDE = 1_000  # --seed k moves every collection's scenes, and the test sidewalks, by k x this
 
 
-def step(stage, output: Path, fresh: bool) -> None:
+def step(stage, output: Path, fresh: bool) -> float:
     """Run one stage, given its config, unless it finished before: the script that defines the config's
     class runs it (script.run(config)), after the equivalent command line is printed. A stage that was
     interrupted (a partial dataset loads fine, so its existence proves nothing) is redone from scratch: so
-    train.py and evaluate.py stages are given overwrite=True, since the files a redo replaces are their own."""
+    train.py and evaluate.py stages are given overwrite=True, since the files a redo replaces are their own.
+    Returns the seconds it ran (0 where skipped)."""
     script = importlib.import_module(type(stage).__module__)
     command = [f"{script.__name__}.py", *config.argv(stage)]
     print(f"\n$ python {shlex.join(command)}", flush=True)
     done = output.with_name(output.name + ".done")  # written only once the stage has finished
     if done.exists() and output.exists() and not fresh:
         print(f"  (skipped: {output} exists)")
-        return
+        return 0.0
     try:
         config.check(stage)
     except ValueError as e:  # refused before anything of the stage's output is touched
@@ -41,13 +44,17 @@ def step(stage, output: Path, fresh: bool) -> None:
     if status:
         raise SystemExit(f"{command[0]} failed with exit status {status}")
     done.write_text(shlex.join(command) + "\n")
-    print(f"  ({time.monotonic() - start:.0f} s)")
+    seconds = time.monotonic() - start
+    print(f"  ({seconds:.0f} s)")
+    return seconds
 
 
-def run_chain(chain: list[tuple], fresh: bool) -> None:
-    """Stages (config, output) one after another, in this process."""
-    for stage, output in chain:
-        step(stage, output, fresh)
+@dataclass
+class Task:
+    """A stage (a script's config), the output it writes, and the outputs of the tasks it needs first."""
+    stage: object
+    output: Path
+    needs: tuple = ()
 
 
 def use_share_of_cores(jobs: int) -> None:
@@ -56,19 +63,50 @@ def use_share_of_cores(jobs: int) -> None:
     torch.set_num_threads(max(1, (os.cpu_count() or 1) // jobs))
 
 
-def run_chains(chains: list[list[tuple]], fresh: bool, jobs: int) -> None:
-    """Independent chains of stages: in order in this process (jobs 1), or in `jobs` worker processes,
-    each with cores / jobs of torch's threads."""
-    if jobs == 1 or len(chains) == 1:
-        for chain in chains:
-            run_chain(chain, fresh)
-        return
-    with ProcessPoolExecutor(min(jobs, len(chains)), mp_context=get_context("spawn"),
-                             initializer=use_share_of_cores, initargs=(jobs,)) as pool:
-        futures = [pool.submit(run_chain, chain, fresh) for chain in chains]
-        try:
-            for f in futures:
-                f.result()  # a failed stage's SystemExit comes back here
-        except BaseException:
-            pool.shutdown(cancel_futures=True)  # the chains running finish; none starts
-            raise
+def run_graph(tasks: list[Task], fresh: bool, jobs: int) -> dict[Path, float]:
+    """Run every task once the tasks it needs (those in the list) have finished: in this process (jobs 1),
+    or in `jobs` worker processes with cores / jobs of torch's threads each. A free worker takes the first
+    ready task in the list, so list the long ones first: no worker idles while a task could run, as it
+    did when the stages went in phases, each waiting for the last of the one before. Every stage runs
+    with the same threads in any order, so the order changes no result. Returns each output's seconds."""
+    outputs = {t.output for t in tasks}
+    pending, running, seconds = list(tasks), {}, {}
+
+    def ready(t: Task) -> bool:
+        return all(n in seconds or n not in outputs for n in t.needs)
+
+    def next_ready() -> Task | None:
+        t = next((t for t in pending if ready(t)), None)
+        if t is not None:
+            pending.remove(t)
+        return t
+
+    if jobs == 1:
+        while (t := next_ready()) is not None:
+            seconds[t.output] = step(t.stage, t.output, fresh)
+    else:
+        with ProcessPoolExecutor(min(jobs, len(tasks)), mp_context=get_context("spawn"),
+                                 initializer=use_share_of_cores, initargs=(jobs,)) as pool:
+            try:
+                while pending or running:
+                    while len(running) < jobs and (t := next_ready()) is not None:
+                        running[pool.submit(step, t.stage, t.output, fresh)] = t
+                    if not running:
+                        break  # what is pending waits on itself
+                    done, _ = wait(running, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        seconds[running.pop(future).output] = future.result()  # a failed stage's SystemExit
+            except BaseException:
+                pool.shutdown(cancel_futures=True)  # the stages running finish; none starts
+                raise
+    if pending:
+        raise ValueError(f"tasks that need each other: {', '.join(str(t.output) for t in pending)}")
+    return seconds
+
+
+def run_chains(chains: list[list[tuple]], fresh: bool, jobs: int) -> dict[Path, float]:
+    """Independent chains of stages (config, output), each stage after the one before it; one chain runs
+    in this process, with all of torch's threads."""
+    return run_graph([Task(stage, output, (chain[i - 1][1],) if i else ())
+                      for chain in chains for i, (stage, output) in enumerate(chain)], fresh,
+                     jobs if len(chains) > 1 else 1)

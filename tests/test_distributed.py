@@ -106,6 +106,32 @@ def test_reproduce_jobs_runs_independent_stages_in_workers(tmp_path):
         reproduce.main(["--tiny", "--jobs", "0", "--root", str(tmp_path)])
 
 
+def test_a_stage_runs_only_once_the_stages_it_needs_have_finished(tmp_path):
+    """run_graph: a training listed before the collection it needs still runs after it (in turn, and in
+    two workers, where an independent evaluation fills the other); tasks that need each other are refused
+    before any runs."""
+    def graph(where):
+        data, model = where / "data", where / "land" / "model.safetensors"
+        return [stages.Task(reproduce.train_config("land", [str(data)], model.parent, reproduce.TINY, seed=0), model,
+                            (data,)),
+                stages.Task(reproduce.collect_config("random", 0.05, 1000, data, reproduce.TINY), data),
+                stages.Task(reproduce.evaluate_config(["straight"], 0.03, 100_000, where / "s", reproduce.TINY),
+                            where / "s" / "results.json")]
+
+    serial = graph(tmp_path / "serial")
+    assert list(stages.run_graph(serial, fresh=False, jobs=1)) == [serial[1].output, serial[0].output, serial[2].output]
+    parallel = graph(tmp_path / "parallel")
+    seconds = stages.run_graph(parallel, fresh=False, jobs=2)
+    assert set(seconds) == {t.output for t in parallel} and all(t.output.exists() for t in parallel)
+    assert all(s > 0 for s in seconds.values())  # each ran (a finished one is skipped: 0 s)
+    assert set(stages.run_graph(parallel, fresh=False, jobs=2).values()) == {0.0}
+    a, b = tmp_path / "a", tmp_path / "b"
+    stage = reproduce.collect_config("random", 0.05, 1000, a, reproduce.TINY)
+    with pytest.raises(ValueError, match="tasks that need each other"):
+        stages.run_graph([stages.Task(stage, a, (b,)), stages.Task(stage, b, (a,))], fresh=False, jobs=2)
+    assert not a.exists() and not b.exists()
+
+
 def test_the_gpu_benchmark_refuses_without_cuda_and_runs_tiny_on_the_cpu():
     if not torch.cuda.is_available():
         refused = _run([sys.executable, "benchmarks/gpu.py"])
