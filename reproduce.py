@@ -1,6 +1,6 @@
 """Section IV of the paper in the simulator: Table I, Fig. 7 and Table II, with both baselines.
 
-    python reproduce.py            # the paper's scale: 17.4 km of data, 3 training seeds (about 2 h on 2 CPU cores)
+    python reproduce.py            # the paper's scale, 3 training seeds (2 cores: 41 min on a Zen 5, ~2 h on a Zen 3)
     python reproduce.py --quick    # the same, small: checks the pipeline (11 min; too small for LaND to learn)
 
 1. Data, shared by every method (about 17.4 km, as the paper's): a uniformly random policy
@@ -13,8 +13,9 @@
    then trained on the same data. --next-rounds N loops so N times, each round driving the latest model.
 3. Table I and Fig. 7: each on 4.6 km of never-before-seen sidewalks (test scenes), twice the
    paper's 2.3 km, so that the 95% intervals printed beside them can separate the methods.
-4. Table II: LaND drives 2.6 km of new sidewalk (the paper: 1.3) while its data is recorded, is
-   finetuned on that data, and drives the same 2.6 km again.
+4. Table II: LaND drives 10.4 km of new sidewalk (the paper: 1.3) while its data is recorded, is
+   finetuned on that data, and drives the same 10.4 km again (on 2.6 km the models fail 6-8 times
+   each: too few for the gain's interval to mean anything).
 
 Writes results/NAME/: results.json, table1.md, table2.md, fig7.png, and the times. Every stage is
 one of the project's scripts, run in-process (its command line is printed); a stage whose output
@@ -80,7 +81,7 @@ class Scale:
 
 PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7},
               steps={"land": 8000, "bc": 3000, "kendall": 1500}, rl_steps=10000, finetune_steps=1000,
-              batch_size=64, seeds=3, table1_km=4.6, table2_km=2.6, num_samples=8192,  # test km: twice the paper's
+              batch_size=64, seeds=3, table1_km=4.6, table2_km=10.4, num_samples=8192,  # test km: 2x, 8x the paper's
               next_round_km=2.0,  # docs/results.md: one round, not two (a second helped neither Table I nor II)
               land_steps=16000, colour_jitter=0.2)  # docs/results.md: together ahead on validation sidewalks
 QUICK = Scale(random_km=1.0, collect_km={"land": 0.3, "bc": 0.2, "kendall": 0.2},
@@ -247,7 +248,7 @@ class ReproduceConfig:
                                                "the default NAME _jitterX", rule=flags.between(0, 1, open_high=True),
                                          metavar="X")
     table2_km: float | None = option(None, "km of new sidewalk each seed's LaND drives in Table II, before and after "
-                                           "finetuning (default: the scale's, 2.6 at the paper's, twice the paper's "
+                                           "finetuning (default: the scale's, 10.4 at the paper's, 8x the paper's "
                                            "1.3); another KM than the scale's gives the default NAME _table2KMkm",
                                      rule=flags.POSITIVE, metavar="KM")
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
@@ -349,7 +350,7 @@ def main(argv=None) -> int:
     times["total_min"] = (time.monotonic() - start) / 60  # the wall clock; the phases' stages overlap in it
 
     results = {"scale": which, "settings": asdict(s), "datasets": datasets, "table1": {}, "table2": [],
-               "jobs": args.jobs}
+               "jobs": args.jobs, "stage_seconds": {str(output): round(sec, 1) for output, sec in seconds.items()}}
     for seed in range(s.seeds):
         for method, r in zip(("land", "bc", "kendall"),
                              json.loads((out / f"table1_seed{seed}" / "results.json").read_text())):

@@ -9,7 +9,7 @@ import reproduce
 from land import report
 
 
-def test_the_tiny_reproduction_writes_every_artefact(tmp_path):
+def test_the_tiny_reproduction_writes_every_artefact(tmp_path, capsys):
     assert reproduce.main(["--tiny", "--root", str(tmp_path)]) == 0
     out = tmp_path / "results" / "repro_tiny"
     results = json.loads((out / "results.json").read_text())
@@ -28,6 +28,16 @@ def test_the_tiny_reproduction_writes_every_artefact(tmp_path):
     assert reproduce.main(["--report", str(out)]) == 0 and (out / "table1.md").read_text() == t1
     assert (out / "fig7.png").stat().st_size > 10_000
     assert results["times"]["total_min"] > 0
+    stages = results["stage_seconds"]  # every stage ran once, and the parts' minutes are their sums
+    assert len(stages) == 7 + 3 * 2 + 3 * 2 + 2 + 1 and all(v > 0 for v in stages.values())  # data, 3 methods, II, I
+    parts = sum(v for k, v in results["times"].items() if k != "total_min")
+    assert abs(parts - sum(stages.values()) / 60) < 0.01
+    from tools import failure_places  # Table II's places: the counts are the drives' disengagements
+
+    assert failure_places.main(["--run", str(out)]) == 0
+    counts = capsys.readouterr().out.splitlines()[-1].split("|")[2:6]
+    total = [sum(r[w]["disengagements"] for r in results["table2"]) for w in ("before", "after")]
+    assert [int(counts[0]), int(counts[2])] == total and int(counts[1]) <= total[0] and int(counts[3]) <= total[1]
     data = tmp_path / "data" / "repro_tiny"
     assert {p.name for p in data.iterdir()} >= {"random", "by_land", "by_bc", "by_kendall", "table2_seed0"}
 
