@@ -1,7 +1,7 @@
 """Section IV of the paper in the simulator: Table I, Fig. 7 and Table II, with both baselines.
 
     python reproduce.py            # the paper's scale, 3 training seeds (2 cores: 41 min on a Zen 5, ~2 h on a Zen 3)
-    python reproduce.py --quick    # the same, small: checks the pipeline (11 min; too small for LaND to learn)
+    python reproduce.py --quick    # the same, small: checks the pipeline (2-11 min; too small for LaND to learn)
 
 1. Data, shared by every method (about 17.4 km, as the paper's): a uniformly random policy
    bootstraps; LaND, behavioural cloning and Kendall et al. trained on it then collect more, as in
@@ -218,7 +218,7 @@ def fig7(results: dict, s: Scale, path: Path):
 
 @dataclass
 class ReproduceConfig:
-    quick: bool = option(False, "small scale, about 11 minutes on 2 cores: checks the pipeline (LaND does not learn "
+    quick: bool = option(False, "small scale, 2-11 minutes on 2 cores: checks the pipeline (LaND does not learn "
                                 "at this size; algorithm1.py --quick does)", exclusive="scale")
     tiny: bool = option(False, "the tests' scale: every artefact, in about a minute", exclusive="scale")
     fresh: bool = option(False, "redo every stage, even where its output exists")
