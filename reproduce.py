@@ -253,7 +253,6 @@ class ReproduceConfig:
                                      rule=flags.POSITIVE, metavar="KM")
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     root: str = option(".", "directory under which data/, runs/, results/ are written")
-
     jobs: int = option(1, "worker processes, each with cores / N torch threads, each taking the next stage whose "
                           "inputs are ready (1: every stage in turn in this process)", rule=flags.at_least(1))
     report: str | None = option(None, "only rebuild table1.md, table2.md and fig7.png from RESULTS_DIR/results.json "
