@@ -1,7 +1,8 @@
 #!/bin/bash
 # Table II's finetuning on 10.4 km of validation sidewalks (scenes 302000 on): each seed's final LaND of the
 # Zen 5 run drives KM (recorded), is finetuned STEPS steps of 64 (jitter 0.2) on everything plus that run with
-# --newest-share S, and drives the same KM again. Run from /work/main.  usage: val_t2b.sh SEED "STEPS:S ..." KM
+# --newest-share S (and --lr LR where a config gives a third field), and drives the same KM again. Run from
+# /work/main.  usage: run.sh SEED "STEPS:S[:LR] ..." KM
 set -e
 K=$1; CONFIGS=$2; KM=$3
 R=/work/repro_wt; N=repro_zen5; V=/work/main/results/val_table2_${KM}km; PY=/work/main/.venv/bin/python
@@ -12,10 +13,11 @@ REC=/work/main/data/val_table2_${KM}km/seed$K
 mkdir -p $V /tmp/valogs
 [ -d $REC ] || $PY collect.py --sim --policy land=$M --km $KM --seed 302000 --out $REC > /tmp/valogs/collect_${KM}_$K.log 2>&1
 for C in $CONFIGS; do
-  STEPS=${C%%:*}; S=${C##*:}; T=/work/main/runs/val_table2_${KM}km/steps${STEPS}_share${S}_seed$K
+  IFS=: read -r STEPS S LR <<< "$C"; TAG=steps${STEPS}_share${S}${LR:+_lr$LR}
+  T=/work/main/runs/val_table2_${KM}km/${TAG}_seed$K
   [ -f $T/model.safetensors ] || $PY train.py --data $DATA $REC --init $M --steps $STEPS --batch-size 64 \
-      --eval-every $((STEPS / 4)) --seed $K --colour-jitter 0.2 --newest-share $S --out $T --overwrite > /tmp/valogs/train_$(basename $T).log 2>&1
-  [ -f $V/steps${STEPS}_share${S}_seed$K/results.json ] || $PY evaluate.py --sim --policy land=$T/model.safetensors \
-      --km $KM --seed 302000 --out $V/steps${STEPS}_share${S}_seed$K --overwrite > /tmp/valogs/eval_$(basename $T).log 2>&1
+      --eval-every $((STEPS / 4)) --seed $K --colour-jitter 0.2 --newest-share $S ${LR:+--lr $LR} --out $T --overwrite > /tmp/valogs/train_$(basename $T).log 2>&1
+  [ -f $V/${TAG}_seed$K/results.json ] || $PY evaluate.py --sim --policy land=$T/model.safetensors \
+      --km $KM --seed 302000 --out $V/${TAG}_seed$K --overwrite > /tmp/valogs/eval_$(basename $T).log 2>&1
 done
 echo done seed $K
