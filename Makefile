@@ -21,5 +21,5 @@ test: setup  ## the tests (CPU, offline)
 quick: setup  ## the quick sim pipeline, end to end
 	$(BIN)/python algorithm1.py --quick
 
-reproduce: setup  ## section IV: Table I, Fig. 7, Table II with both baselines (116 min on 2 Zen 3 cores, 53 on 2 Zen 5 cores)
+reproduce: setup  ## section IV: Table I, Fig. 7, Table II with both baselines (41 min on 2 Zen 5 cores; about 115 on 2 Zen 3 cores, estimated)
 	$(BIN)/python reproduce.py --jobs 2
