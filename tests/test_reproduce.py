@@ -38,6 +38,10 @@ def test_the_tiny_reproduction_writes_every_artefact(tmp_path, capsys):
     counts = capsys.readouterr().out.splitlines()[-1].split("|")[2:6]
     total = [sum(r[w]["disengagements"] for r in results["table2"]) for w in ("before", "after")]
     assert [int(counts[0]), int(counts[2])] == total and int(counts[1]) <= total[0] and int(counts[3]) <= total[1]
+    assert failure_places.main(["--run", str(tmp_path / "no_run")]) == 2  # one line, no table
+    refused = capsys.readouterr()
+    assert "holds no finished reproduce.py run" in refused.err and len(refused.err.strip().splitlines()) == 1
+    assert refused.out == ""
     data = tmp_path / "data" / "repro_tiny"
     assert {p.name for p in data.iterdir()} >= {"random", "by_land", "by_bc", "by_kendall", "table2_seed0"}
 

@@ -15,14 +15,16 @@ from pathlib import Path
 
 import numpy as np
 
-from land import config
+from land import config, flags
 from land.config import option
 
 
 @dataclass
 class PlacesConfig:
-    run: str = option("", "a reproduce.py results directory (its results.json)", metavar="RESULTS_DIR")
-    within: float = option(15.0, "metres within which a failure before and one after are the same place")
+    run: str = option("", "a reproduce.py results directory (its results.json)", metavar="RESULTS_DIR",
+                      required=True)
+    within: float = option(15.0, "metres within which a failure before and one after are the same place",
+                           rule=flags.NON_NEGATIVE)
 
 
 def places(trajectories: list[dict]) -> np.ndarray:
@@ -35,8 +37,7 @@ def main(argv=None) -> int:
     try:
         table2 = json.loads((Path(args.run) / "results.json").read_text())["table2"]
     except (OSError, ValueError, KeyError) as e:
-        print(f"failure_places.py: error: {args.run} holds no finished reproduce.py run ({e})", file=sys.stderr)
-        return 1
+        return flags.fail(f"{args.run} holds no finished reproduce.py run ({e})")
     print(f"| seed | failures before | gone after | failures after | new (none before within {args.within:g} m) |")
     print("|---|---:|---:|---:|---:|")
     totals = np.zeros(4, int)
