@@ -283,3 +283,34 @@ def test_many_commits_of_short_stretches_read_back_whole_in_lerobot_and_in_ours(
     assert [int(ds[i]["index"]) for i in range(60)] == list(range(60))
     seen = load([root])
     assert (seen.image[:, 0, 0, 0] == np.arange(60)).all() and seen.disengaged.sum() == 20
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_during_a_commits_hand_over_waits_until_it_is_done(sig):
+    """The hand-over of a batch to the writer thread must not be cut: a KeyboardInterrupt between
+    creating the writer and starting it left an unstarted writer that the final save waited for, for
+    ever (CI, a Ctrl-C test that hung). Another thread that does not block the signal, as tqdm's
+    monitor thread does not, is where the kernel delivers it while the main thread holds it: here
+    it is sent to that thread directly."""
+    from land.data.recorder import _signals_deferred
+
+    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)  # as land.drive.run has it
+    try:
+        def spin(until):  # busy: the main thread gets the GIL back often, and with it the signal
+            while time.monotonic() < until:
+                pass
+
+        other = threading.Thread(target=spin, args=(time.monotonic() + 2,), daemon=True)
+        other.start()
+        inside = False
+        with pytest.raises(KeyboardInterrupt):
+            with _signals_deferred():
+                inside = True
+                signal.pthread_kill(other.ident, sig)
+                deadline = time.monotonic() + 0.5
+                while time.monotonic() < deadline:  # bytecode runs: a pending handler would run here
+                    pass
+                inside = False
+        assert not inside, "the signal was handled inside the hand-over"
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -179,17 +179,29 @@ def _last_episode(root: Path) -> list[dict]:
     return [{c: table.column(c)[-1].as_py() for c in columns}]
 
 
+_STOP_SIGNALS = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s)
+
+
 @contextlib.contextmanager
-def _sigint_deferred():
-    """Hold SIGINT (Ctrl-C) until the block is done; threads started inside never receive it."""
-    main = threading.current_thread() is threading.main_thread() and hasattr(signal, "pthread_sigmask")
-    if main:
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+def _signals_deferred():
+    """Hold Ctrl-C, SIGTERM and SIGHUP until the block is done, then handle them as they would have
+    been. Masking them in the main thread (pthread_sigmask) did not hold them: the kernel hands a
+    signal to any thread that does not mask it (tqdm's monitor, BLAS threads), and Python then runs
+    the handler in the main thread all the same. A KeyboardInterrupt between creating the writer
+    and starting it left an unstarted writer, and the final save waited for it for ever (a CI run).
+    A handler that only notes the signal holds it, whichever thread it came to."""
+    if threading.current_thread() is not threading.main_thread():  # only its handlers raise
+        yield
+        return
+    arrived = []
+    previous = {s: signal.signal(s, lambda signum, _frame: arrived.append(signum)) for s in _STOP_SIGNALS}
     try:
         yield
     finally:
-        if main:
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        for s, handler in previous.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)  # None: set outside Python
+        for s in arrived:
+            signal.raise_signal(s)  # now, to the handler it was meant for
 
 
 def _why(e: BaseException, where: Path) -> str:
@@ -337,7 +349,7 @@ class Recorder:
         """Hand the finished episodes, and the stretch in progress so far, to the writer thread (waits
         for the previous batch first)."""
         self._join()
-        with _sigint_deferred():  # a Ctrl-C here must neither drop nor double a batch
+        with _signals_deferred():  # a signal here must neither drop nor double a batch, nor strand a writer
             batch, self._episodes = self._episodes, []
             segment, self._current = self._current, []
             self._current_unfinished |= bool(segment)
@@ -491,8 +503,7 @@ class Recorder:
                   f"{self.unsaved} newer frames were not saved", file=sys.stderr, flush=True)
             os._exit(128 + signum)  # the writer thread dies with the process; the live directory is whole
 
-        wanted = [s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s]
-        previous = {s: signal.signal(s, stop) for s in wanted}
+        previous = {s: signal.signal(s, stop) for s in _STOP_SIGNALS}
         try:
             yield
         finally:
