@@ -77,13 +77,18 @@ class Scale:
     gamma: float = 50.0  # the planner's reward-weighting temperature in every drive (paper: 50)
     land_steps: int | None = None  # each seed's LaND's first training (None: steps["land"], as the bootstrap's)
     colour_jitter: float = 0.0  # train.py --colour-jitter of each seed's LaND trainings (0: the paper's)
+    table2_share: float = 0.0  # Table II's finetuning: train.py --newest-share (0: the paper's plain aggregation)
+    table2_lr: float = 1e-4  # its --lr (the paper's 1e-4)
+    table2_wise: float = 1.0  # its --wise (1: the finetuned weights as they are, the paper's)
 
 
 PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7},
               steps={"land": 8000, "bc": 3000, "kendall": 1500}, rl_steps=10000, finetune_steps=1000,
               batch_size=64, seeds=3, table1_km=4.6, table2_km=10.4, num_samples=8192,  # test km: 2x, 8x the paper's
               next_round_km=2.0,  # docs/results.md: one round, not two (a second helped neither Table I nor II)
-              land_steps=16000, colour_jitter=0.2)  # docs/results.md: together ahead on validation sidewalks
+              land_steps=16000, colour_jitter=0.2,  # docs/results.md: together ahead on validation sidewalks
+              table2_share=0.5, table2_lr=3e-5, table2_wise=0.5)  # docs/results.md: chosen on validation sidewalks
+PAPER_FINETUNING = {"table2_share": 0.0, "table2_lr": 1e-4, "table2_wise": 1.0}
 QUICK = Scale(random_km=1.0, collect_km={"land": 0.3, "bc": 0.2, "kendall": 0.2},
               steps={"land": 800, "bc": 300, "kendall": 300}, rl_steps=2000, finetune_steps=150,
               batch_size=32, seeds=3, table1_km=0.3, table2_km=0.2, num_samples=1024)
@@ -94,9 +99,9 @@ SCALES = {"paper": PAPER, "quick": QUICK, "tiny": TINY}
 
 
 def train_config(method: str, data: list[str], out: Path, s: Scale, seed: int, init: Path | None = None,
-                 steps: int | None = None, bootstrap: bool = False) -> train.TrainConfig:
+                 steps: int | None = None, bootstrap: bool = False, **options) -> train.TrainConfig:
     """A training stage; each seed's LaND (not the bootstrap's, which only records the shared data) takes
-    the scale's land_steps and colour_jitter."""
+    the scale's land_steps and colour_jitter; options: more of train.TrainConfig's fields."""
     seeds_land = method == "land" and not bootstrap
     steps = steps or (s.land_steps if seeds_land and s.land_steps else s.steps[method])
     return train.TrainConfig(method=method, data=data, steps=steps, batch_size=s.batch_size,
@@ -104,7 +109,7 @@ def train_config(method: str, data: list[str], out: Path, s: Scale, seed: int, i
                              encoder=s.encoder, colour_jitter=s.colour_jitter if seeds_land else 0.0,
                              overwrite=True,  # step() runs a stage only to redo it
                              **({"rl_steps": s.rl_steps} if method == "kendall" else {}),
-                             init=str(init) if init is not None else None)
+                             init=str(init) if init is not None else None, **options)
 
 
 def planner_config(s: Scale) -> PlannerConfig:
@@ -251,6 +256,10 @@ class ReproduceConfig:
                                            "finetuning (default: the scale's, 10.4 at the paper's, 8x the paper's "
                                            "1.3); another KM than the scale's gives the default NAME _table2KMkm",
                                      rule=flags.POSITIVE, metavar="KM")
+    paper_finetuning: bool = option(False, "Table II's finetuning as the paper's: every window alike, lr 1e-4, the "
+                                           "finetuned weights as they are (default at the paper's scale: half of "
+                                           "every batch from the new run, lr 3e-5, halfway back to the start, "
+                                           "README); gives the default NAME _paperft")
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     root: str = option(".", "directory under which data/, runs/, results/ are written")
     jobs: int = option(1, "worker processes, each with cores / N torch threads, each taking the next stage whose "
@@ -283,6 +292,8 @@ def main(argv=None) -> int:
         if value is not None and value != getattr(s, field):
             named += label.format(value)
             s = replace(s, **{field: value})
+    if args.paper_finetuning and any(getattr(s, k) != v for k, v in PAPER_FINETUNING.items()):
+        named, s = named + "_paperft", replace(s, **PAPER_FINETUNING)
     if s.next_round_km > SCENES_PER_ROUND * SCENE_LENGTH / 1000:
         return flags.fail(f"--next-round-km {s.next_round_km:g}: a round has scenes for at most "
                           f"{SCENES_PER_ROUND * SCENE_LENGTH / 1000:g} km")
@@ -329,7 +340,8 @@ def main(argv=None) -> int:
             Task(collect_config(f"land={lands[seed]}", s.table2_km, TABLE2_SEED, recorded, s), recorded,
                  (lands[seed],)),
             Task(train_config("land", data_of[seed] + [str(recorded)], tuned.parent, s, seed, init=lands[seed],
-                              steps=s.finetune_steps), tuned, (recorded,)),
+                              steps=s.finetune_steps, newest_share=s.table2_share, lr=s.table2_lr,
+                              wise=s.table2_wise), tuned, (recorded,)),
             Task(evaluate_config([f"land={tuned}"], s.table2_km, TABLE2_SEED, where, s), where / "results.json",
                  (tuned,))]
 

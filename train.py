@@ -74,6 +74,10 @@ class TrainConfig:
                                       "newest run, e.g. Table II's), half of it with a disengagement as the rest; "
                                       "that dataset is then not held out (0 = every window alike, the paper's "
                                       "aggregation)", rule=flags.between(0, 1))
+    wise: float = option(1.0, "land, with --init: keep (1 - x) * the --init weights + x * the finetuned ones "
+                              "(WiSE-FT, Wortsman et al. 2022: most of what finetuning fixed, less drift "
+                              "elsewhere); 1 = the finetuned weights as they are, the paper's",
+                         rule=flags.between(0, 1))
     l2: float = option(1e-2, "L2 weight on kernels, as the original: l2 * mean_k 0.5 * mean(W_k^2)",
                        rule=flags.NON_NEGATIVE)
     holdout: float = option(0.1, "fraction of stretches held out for evaluation",
@@ -270,6 +274,7 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
     print(f"{len(train_w.starts)} training and {len(hold_w.starts)} holdout windows")
 
     jitter = torch.Generator().manual_seed(cfg.seed + rank())
+    start = {k: v.detach().clone() for k, v in model.state_dict().items()} if cfg.wise < 1 else None
     net = data_parallel(model)
 
     def update() -> float:
@@ -293,7 +298,20 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
 
     hold = (lambda: evaluate(model, frames, hold_w, pad, device, cfg.eval_windows)) if len(hold_w.starts) else None
     hold = hold if rank() == 0 else None  # one process evaluates
-    return loop(cfg.steps, cfg.batch_size, update, hold, cfg.eval_every, "train land", log)
+    metrics = loop(cfg.steps, cfg.batch_size, update, hold, cfg.eval_every, "train land", log)
+    if start is None:
+        return metrics
+    interpolate(model, start, cfg.wise)
+    return {**metrics, **(hold() if hold else {}), "wise": cfg.wise}  # the holdout figures of the model kept
+
+
+@torch.no_grad()
+def interpolate(model: torch.nn.Module, start: dict, share: float) -> None:
+    """WiSE-FT: model <- (1 - share) * start + share * model, weight by weight (a finetuned model and its
+    start lie in one basin, so the mean of the two is a model too); BatchNorm's counters stay."""
+    for name, value in model.state_dict().items():
+        if value.is_floating_point():
+            value.copy_(torch.lerp(start[name].to(value.device), value, share))
 
 
 def fit_bc(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dict:
@@ -410,6 +428,8 @@ def train(cfg: TrainConfig) -> dict:
     if (existing := [n for n in RUN_FILES if (out / n).exists()]) and not cfg.overwrite:
         raise ValueError(f"{out} holds a run already ({', '.join(existing)}): pass --overwrite to replace it, "
                          "or choose another --out")
+    if cfg.wise < 1 and not (cfg.init and cfg.method == "land"):
+        raise ValueError("--wise interpolates a finetuning with its start: it needs --init and --method land")
     if cfg.method == "kendall" and int(os.environ.get("WORLD_SIZE", "1")) > 1:
         raise ValueError("--method kendall trains in one process (its VAE and DDPG are not data-parallel)")
     if cfg.pretrained:  # into torchvision's cache once; the file's path goes into the model config

@@ -181,6 +181,23 @@ def test_reproduce_encoder_reaches_every_methods_training_and_its_own_name(tmp_p
     assert e.value.code == 2
 
 
+def test_table2_finetunes_as_the_scale_says_and_paper_finetuning_as_the_paper(tmp_path, monkeypatch):
+    """docs/results.md's decision for Table II at the paper's scale: half of each batch from the new run,
+    lr 3e-5, halfway back to the start (WiSE-FT); no other training takes them. --paper-finetuning: the
+    paper's, under a name of its own."""
+    seen = []
+    fake_stages(monkeypatch, seen)
+    for extra, name, wanted in (([], "repro", (0.5, 3e-5, 0.5)), (["--paper-finetuning"], "repro_paperft", (0, 1e-4, 1))):
+        seen.clear()
+        with pytest.raises(OSError):  # the fake evaluations write no results.json: every training ran before
+            reproduce.main(["--seeds", "1", "--root", str(tmp_path), *extra])
+        trained = [args for script, args in seen if script == "train"]
+        table2 = [args for args in trained if args.out.endswith("land_seed0_finetuned")]
+        assert len(table2) == 1 and (table2[0].newest_share, table2[0].lr, table2[0].wise) == wanted
+        assert Path(table2[0].out).parent.name == name and len(trained) == 8  # 3 bootstrap, 5 of the seed
+        assert all((args.newest_share, args.lr, args.wise) == (0, 1e-4, 1) for args in trained if args not in table2)
+
+
 def test_most_in_one_scene_counts_where_each_disengagement_happened():
     """A trajectory that carries on into the next scene counts where it ended; ties go to the first scene."""
     def t(first, last, dis=True):

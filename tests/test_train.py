@@ -53,6 +53,29 @@ def test_finetuning_can_weigh_the_newest_run_more(small_dataset, small_checkpoin
     assert meta["metrics"]["holdout_windows"] > 0  # the older data still holds some out
 
 
+def test_wise_keeps_the_mean_of_the_start_and_the_finetuned_weights(small_dataset, small_checkpoint, tmp_path):
+    args = ["--data", str(small_dataset), "--init", str(small_checkpoint), "--steps", "3", "--eval-every", "3",
+            "--lr", "1e-2", "--seed", "4"]
+    assert train.main(args + ["--out", str(tmp_path / "ft")]) == 0
+    assert train.main(args + ["--wise", "0.25", "--out", str(tmp_path / "wise")]) == 0  # the same 3 steps
+    start = M.load(small_checkpoint)[0].state_dict()
+    tuned = M.load(tmp_path / "ft" / "model.safetensors")[0].state_dict()
+    wise, meta = M.load(tmp_path / "wise" / "model.safetensors")
+    moved = [k for k, v in start.items() if v.is_floating_point() and not torch.equal(v, tuned[k])]
+    assert len(moved) > 10  # finetuning changed the weights, and the kept model is a quarter of the way there
+    for k in moved:
+        torch.testing.assert_close(wise.state_dict()[k], 0.75 * start[k] + 0.25 * tuned[k], rtol=1e-5, atol=1e-6)
+    assert meta["train_config"]["wise"] == 0.25 and meta["metrics"]["wise"] == 0.25
+    tuned_meta = M.read_metadata(tmp_path / "ft" / "model.safetensors")
+    assert meta["metrics"]["holdout_loss"] != tuned_meta["metrics"]["holdout_loss"]  # evaluated again, as kept
+
+
+def test_wise_needs_a_start(small_dataset, tmp_path, capsys):
+    assert train.main(["--data", str(small_dataset), "--steps", "1", "--wise", "0.5", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--wise" in err and "--init" in err and "\n" not in err
+
+
 def test_mobilenet_v2_is_one_flag_away():
     m = M.DisengagementModel(M.ModelConfig(encoder="mobilenet_v2"))
     out = m(torch.randint(0, 255, (1, 96, 192, 3), dtype=torch.uint8), torch.zeros(1, 4))
@@ -99,7 +122,7 @@ def test_an_empty_dataset_is_refused(tmp_path, capsys):
     ("--steps", "0"), ("--holdout", "1.5"), ("--holdout", "nan"), ("--holdout", "-0.1"), ("--lr", "nan"),
     ("--lr", "0"), ("--lr", "-1e-4"), ("--lr", "inf"), ("--l2", "-1"), ("--l2", "nan"), ("--horizon", "0"),
     ("--rl-steps", "0"), ("--batch-size", "1"), ("--eval-every", "0"), ("--eval-windows", "0"), ("--seed", "-1"),
-    ("--device", "gpu")])
+    ("--device", "gpu"), ("--wise", "1.5"), ("--wise", "-0.1")])
 def test_bad_settings_are_refused_in_one_line(flag, value, capsys, tmp_path):
     with pytest.raises(SystemExit) as e:
         train.main(["--data", str(tmp_path), "--out", str(tmp_path / "r"), f"{flag}={value}"])  # = takes -1e-4
