@@ -187,7 +187,8 @@ def test_table2_finetunes_as_the_scale_says_and_paper_finetuning_as_the_paper(tm
     paper's, under a name of its own."""
     seen = []
     fake_stages(monkeypatch, seen)
-    for extra, name, wanted in (([], "repro", (0.5, 3e-5, 0.5)), (["--paper-finetuning"], "repro_paperft", (0, 1e-4, 1))):
+    cases = (([], "repro", (0.5, 3e-5, 0.5)), (["--paper-finetuning"], "repro_paperft", (0, 1e-4, 1)))
+    for extra, name, wanted in cases:
         seen.clear()
         with pytest.raises(OSError):  # the fake evaluations write no results.json: every training ran before
             reproduce.main(["--seeds", "1", "--root", str(tmp_path), *extra])

@@ -71,7 +71,8 @@ def test_wise_keeps_the_mean_of_the_start_and_the_finetuned_weights(small_datase
 
 
 def test_wise_needs_a_start(small_dataset, tmp_path, capsys):
-    assert train.main(["--data", str(small_dataset), "--steps", "1", "--wise", "0.5", "--out", str(tmp_path / "r")]) == 2
+    args = ["--data", str(small_dataset), "--steps", "1", "--wise", "0.5", "--out", str(tmp_path / "r")]
+    assert train.main(args) == 2
     err = capsys.readouterr().err.strip()
     assert "--wise" in err and "--init" in err and "\n" not in err
 
