@@ -87,7 +87,7 @@ PAPER = Scale(random_km=8.0, collect_km={"land": 4.0, "bc": 2.7, "kendall": 2.7}
               batch_size=64, seeds=3, table1_km=4.6, table2_km=10.4, num_samples=8192,  # test km: 2x, 8x the paper's
               next_round_km=2.0,  # docs/results.md: one round, not two (a second helped neither Table I nor II)
               land_steps=16000, colour_jitter=0.2,  # docs/results.md: together ahead on validation sidewalks
-              table2_share=0.5, table2_lr=3e-5, table2_wise=0.5)  # docs/results.md: chosen on validation sidewalks
+              table2_share=0.5, table2_lr=3e-5, table2_wise=0.7)  # docs/results.md: chosen on validation sidewalks
 PAPER_FINETUNING = {"table2_share": 0.0, "table2_lr": 1e-4, "table2_wise": 1.0}
 QUICK = Scale(random_km=1.0, collect_km={"land": 0.3, "bc": 0.2, "kendall": 0.2},
               steps={"land": 800, "bc": 300, "kendall": 300}, rl_steps=2000, finetune_steps=150,
@@ -258,8 +258,8 @@ class ReproduceConfig:
                                      rule=flags.POSITIVE, metavar="KM")
     paper_finetuning: bool = option(False, "Table II's finetuning as the paper's: every window alike, lr 1e-4, the "
                                            "finetuned weights as they are (default at the paper's scale: half of "
-                                           "every batch from the new run, lr 3e-5, halfway back to the start, "
-                                           "README); gives the default NAME _paperft")
+                                           "every batch from the new run, lr 3e-5, the weights kept 0.7 of the way "
+                                           "from the start, README); gives the default NAME _paperft")
     name: str | None = option(None, "output name: data/NAME, runs/NAME, results/NAME (default repro[_quick|_tiny])")
     root: str = option(".", "directory under which data/, runs/, results/ are written")
     jobs: int = option(1, "worker processes, each with cores / N torch threads, each taking the next stage whose "

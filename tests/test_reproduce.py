@@ -183,11 +183,11 @@ def test_reproduce_encoder_reaches_every_methods_training_and_its_own_name(tmp_p
 
 def test_table2_finetunes_as_the_scale_says_and_paper_finetuning_as_the_paper(tmp_path, monkeypatch):
     """docs/results.md's decision for Table II at the paper's scale: half of each batch from the new run,
-    lr 3e-5, halfway back to the start (WiSE-FT); no other training takes them. --paper-finetuning: the
+    lr 3e-5, kept 0.7 of the way from the start (WiSE-FT); no other training takes them. --paper-finetuning: the
     paper's, under a name of its own."""
     seen = []
     fake_stages(monkeypatch, seen)
-    cases = (([], "repro", (0.5, 3e-5, 0.5)), (["--paper-finetuning"], "repro_paperft", (0, 1e-4, 1)))
+    cases = (([], "repro", (0.5, 3e-5, 0.7)), (["--paper-finetuning"], "repro_paperft", (0, 1e-4, 1)))
     for extra, name, wanted in cases:
         seen.clear()
         with pytest.raises(OSError):  # the fake evaluations write no results.json: every training ran before
