@@ -8,8 +8,10 @@ import importlib
 import os
 import shlex
 import shutil
+import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -85,6 +87,10 @@ def run_graph(tasks: list[Task], fresh: bool, jobs: int) -> dict[Path, float]:
         while (t := next_ready()) is not None:
             seconds[t.output] = step(t.stage, t.output, fresh)
     else:
+        # A killed worker's semaphores are the resource tracker's to clean up; its warning about them at
+        # exit would come after our one line. The tracker takes its warning filters from these when it starts.
+        if (quiet := "ignore:resource_tracker:UserWarning") not in sys.warnoptions:
+            sys.warnoptions.append(quiet)
         with ProcessPoolExecutor(min(jobs, len(tasks)), mp_context=get_context("spawn"),
                                  initializer=use_share_of_cores, initargs=(jobs,)) as pool:
             try:
@@ -95,7 +101,14 @@ def run_graph(tasks: list[Task], fresh: bool, jobs: int) -> dict[Path, float]:
                         break  # what is pending waits on itself
                     done, _ = wait(running, return_when=FIRST_COMPLETED)
                     for future in done:
-                        seconds[running.pop(future).output] = future.result()  # a failed stage's SystemExit
+                        task = running.pop(future)
+                        try:
+                            seconds[task.output] = future.result()  # a failed stage's SystemExit
+                        except BrokenProcessPool:  # a worker was killed (the OOM killer, kill -9): all stop
+                            lost = ", ".join(str(t.output) for t in [task, *running.values()])
+                            raise SystemExit(f"error: a worker process died (killed; out of memory?) while "
+                                             f"running {lost}; every finished stage is kept, and the same "
+                                             "command goes on from them") from None
             except BaseException:
                 pool.shutdown(cancel_futures=True)  # the stages running finish; none starts
                 raise

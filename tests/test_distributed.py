@@ -8,6 +8,7 @@ import socket
 import subprocess
 import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -142,3 +143,39 @@ def test_the_gpu_benchmark_refuses_without_cuda_and_runs_tiny_on_the_cpu():
     for what in ("training small_cnn, batch 32, bf16", "training small_cnn, batch 32, fp32", "100,000 steps",
                  "planning step (small_cnn, N = 256"):
         assert what in tiny.stdout
+
+
+def test_a_killed_worker_stops_the_run_in_one_line_and_keeps_every_finished_stage(tmp_path):
+    """A worker of reproduce.py --jobs 2 killed (as the OOM killer does, SIGKILL): one line, a non-zero
+    exit, every finished stage still marked done and the stages that were running not, so the same
+    command goes on from them."""
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "reproduce.py", "--tiny", "--jobs", "2", "--root", str(tmp_path)],
+                            cwd=ROOT, env={**os.environ, "OMP_NUM_THREADS": "1"}, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    data = tmp_path / "data" / "repro_tiny"
+
+    def workers() -> list[int]:
+        found = []
+        for child in open(f"/proc/{proc.pid}/task/{proc.pid}/children").read().split():
+            with contextlib.suppress(OSError):
+                if b"spawn_main" in open(f"/proc/{child}/cmdline", "rb").read():
+                    found.append(int(child))
+        return found
+
+    deadline = time.monotonic() + 300
+    while not list(data.glob("*.done")) or len(workers()) < 2:  # a stage finished, the next ones running
+        assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()[-2000:]
+        time.sleep(0.1)
+    finished = {p: p.read_text() for p in tmp_path.rglob("*.done")}
+    os.kill(workers()[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=120)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert proc.returncode == 1 and "Traceback" not in err, err[-3000:]
+    assert lines[-1].startswith("error: a worker process died (killed; out of memory?) while running ")
+    assert "every finished stage is kept" in lines[-1]
+    assert all(p.exists() and p.read_text() == text for p, text in finished.items())  # not one finished lost
+    running = lines[-1].split("while running ")[1].split(";")[0].split(", ")
+    assert running and not any(Path(r + ".done").exists() for r in running)  # redone by the next run
