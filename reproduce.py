@@ -14,8 +14,10 @@
 3. Table I and Fig. 7: each on 4.6 km of never-before-seen sidewalks (test scenes), twice the
    paper's 2.3 km, so that the 95% intervals printed beside them can separate the methods.
 4. Table II: LaND drives 10.4 km of new sidewalk (the paper: 1.3) while its data is recorded, is
-   finetuned on that data, and drives the same 10.4 km again (on 2.6 km the models fail 6-8 times
-   each: too few for the gain's interval to mean anything).
+   finetuned on everything plus that data, and drives the same 10.4 km again (on 2.6 km the models
+   fail 6-8 times each: too few for the gain's interval to mean anything). At the paper's scale the
+   finetuning draws half of each batch from the new run at lr 3e-5 and keeps its weights 0.7 of the
+   way from the start (WiSE-FT; --paper-finetuning: the paper's, every window alike at lr 1e-4).
 
 Writes results/NAME/: results.json, table1.md, table2.md, fig7.png, and the times. Every stage is
 one of the project's scripts, run in-process (its command line is printed); a stage whose output
