@@ -294,7 +294,9 @@ def test_a_signal_during_a_commits_hand_over_waits_until_it_is_done(sig):
     it is sent to that thread directly."""
     from land.data.recorder import _signals_deferred
 
-    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)  # as land.drive.run has it
+    # both raise KeyboardInterrupt, as land.drive.run has them (SIGINT too: a shell that started the
+    # tests in the background left it ignored)
+    previous = {s: signal.signal(s, signal.default_int_handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         def spin(until):  # busy: the main thread gets the GIL back often, and with it the signal
             while time.monotonic() < until:
@@ -313,4 +315,5 @@ def test_a_signal_during_a_commits_hand_over_waits_until_it_is_done(sig):
                 inside = False
         assert not inside, "the signal was handled inside the hand-over"
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
