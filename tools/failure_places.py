@@ -32,6 +32,12 @@ def places(trajectories: list[dict]) -> np.ndarray:
     return along[[t["disengaged"] for t in trajectories]]
 
 
+def gone_and_new(before: np.ndarray, after: np.ndarray, within: float) -> tuple[int, int]:
+    """(failures before with none after within `within` m, failures after with none before within it)."""
+    near = np.abs(before[:, None] - after[None, :]) <= within
+    return int((~near.any(1)).sum()), int((~near.any(0)).sum())
+
+
 def main(argv=None) -> int:
     args = config.parse(PlacesConfig, argv, __doc__)
     try:
@@ -43,9 +49,7 @@ def main(argv=None) -> int:
     totals = np.zeros(4, int)
     for seed, run in enumerate(table2):
         before, after = places(run["before"]["trajectories_list"]), places(run["after"]["trajectories_list"])
-        near = np.abs(before[:, None] - after[None, :]) <= args.within if len(before) and len(after) else None
-        gone = len(before) if near is None else int((~near.any(1)).sum())
-        new = len(after) if near is None else int((~near.any(0)).sum())
+        gone, new = gone_and_new(before, after, args.within)
         row = np.array([len(before), gone, len(after), new])
         totals += row
         print(f"| {seed} | " + " | ".join(map(str, row)) + " |")

@@ -14,7 +14,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from land.data import load  # noqa: E402
 from land.data.loader import stretches  # noqa: E402
-from tools.failure_places import places  # noqa: E402
+from tools.failure_places import gone_and_new, places  # noqa: E402
 
 HERE = Path(__file__).resolve().parents[1]
 STRETCHES = {302000: "", 310000: "_scenes310000", 320000: "_scenes320000"}
@@ -36,8 +36,7 @@ for tag in sys.argv[1:]:
                 continue
             a = places(recorded(suffix, seed))
             b = places(json.loads(path.read_text())[0]["trajectories_list"])
-            near = np.abs(a[:, None] - b[None, :]) <= 15
-            rows.append((len(a), len(b), int((~near.any(1)).sum()), int((~near.any(0)).sum())))
+            rows.append((len(a), len(b), *gone_and_new(a, b, 15)))
     if not rows:
         continue
     r = np.array(rows)
