@@ -53,7 +53,7 @@ def test_finetuning_can_weigh_the_newest_run_more(small_dataset, small_checkpoin
     assert meta["metrics"]["holdout_windows"] > 0  # the older data still holds some out
 
 
-def test_wise_keeps_the_mean_of_the_start_and_the_finetuned_weights(small_dataset, small_checkpoint, tmp_path):
+def test_wise_keeps_its_mix_of_the_start_and_the_finetuned_weights(small_dataset, small_checkpoint, tmp_path):
     args = ["--data", str(small_dataset), "--init", str(small_checkpoint), "--steps", "3", "--eval-every", "3",
             "--lr", "1e-2", "--seed", "4"]
     assert train.main(args + ["--out", str(tmp_path / "ft")]) == 0
