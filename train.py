@@ -18,7 +18,6 @@ than memory; --pretrained starts MobileNetV2 from torchvision's ImageNet weights
 """
 
 import contextlib
-import copy
 import ctypes
 import gc
 import json
@@ -39,7 +38,6 @@ from land.config import option
 from land.data import DatasetError, load
 from land.data.streaming import load_lazy
 from land.metrics import auroc
-from land.spec import TURN_LIMIT
 from land.windows import Windows, eq1_loss, split_by_stretch
 
 
@@ -80,10 +78,6 @@ class TrainConfig:
                               "(WiSE-FT, Wortsman et al. 2022: most of what finetuning fixed, less drift "
                               "elsewhere); 1 = the finetuned weights as they are, the paper's",
                          rule=flags.between(0, 1))
-    anchor: float = option(0.0, "land, with --init: weight of a second loss that keeps the finetuned model's "
-                                "predictions for random action sequences (uniform heading changes, as the planner "
-                                "explores) on each batch's images at the --init model's (learning without "
-                                "forgetting, Li and Hoiem 2016); 0 = none, the paper's", rule=flags.NON_NEGATIVE)
     l2: float = option(1e-2, "L2 weight on kernels, as the original: l2 * mean_k 0.5 * mean(W_k^2)",
                        rule=flags.NON_NEGATIVE)
     holdout: float = option(0.1, "fraction of stretches held out for evaluation",
@@ -281,7 +275,6 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
 
     jitter = torch.Generator().manual_seed(cfg.seed + rank())
     start = {k: v.detach().clone() for k, v in model.state_dict().items()} if cfg.wise < 1 else None
-    teacher = copy.deepcopy(model).eval().requires_grad_(False) if cfg.anchor else None  # the --init model
     net = data_parallel(model)
 
     def update() -> float:
@@ -294,17 +287,10 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
             flip = torch.rand(len(images), generator=jitter) < 0.5
             images = torch.where(flip[:, None, None, None], images.flip(2), images)
             acts = torch.where(flip[:, None], -acts, acts)
-        if teacher is not None:  # the same images once more, with random actions, to be kept where they were
-            explore = (TURN_LIMIT * (2 * torch.rand(acts.shape, generator=jitter) - 1)).to(acts.device)
-            images, acts = torch.cat([images, images]), torch.cat([acts, explore])
         with autocast(cfg, device):
             logits = net(images, acts).float()
-        ce = eq1_loss(logits[:len(labels)], labels)
+        ce = eq1_loss(logits, labels)
         loss = ce + l2_penalty(model, cfg.l2)  # eq. 1 + L2
-        if teacher is not None:
-            with torch.no_grad(), autocast(cfg, device):
-                kept = torch.sigmoid(teacher(images[len(labels):], explore).float())
-            loss = loss + cfg.anchor * eq1_loss(logits[len(labels):], kept)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -444,8 +430,6 @@ def train(cfg: TrainConfig) -> dict:
                          "or choose another --out")
     if cfg.wise < 1 and not (cfg.init and cfg.method == "land"):
         raise ValueError("--wise interpolates a finetuning with its start: it needs --init and --method land")
-    if cfg.anchor and not (cfg.init and cfg.method == "land"):
-        raise ValueError("--anchor keeps a finetuning's predictions at its start's: it needs --init and --method land")
     if cfg.method == "kendall" and int(os.environ.get("WORLD_SIZE", "1")) > 1:
         raise ValueError("--method kendall trains in one process (its VAE and DDPG are not data-parallel)")
     if cfg.pretrained:  # into torchvision's cache once; the file's path goes into the model config

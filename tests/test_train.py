@@ -70,33 +70,11 @@ def test_wise_keeps_its_mix_of_the_start_and_the_finetuned_weights(small_dataset
     assert meta["metrics"]["holdout_loss"] != tuned_meta["metrics"]["holdout_loss"]  # evaluated again, as kept
 
 
-def test_the_anchor_keeps_predictions_for_unrecorded_actions_near_the_start(small_dataset, small_checkpoint,
-                                                                             tmp_path):
-    args = ["--data", str(small_dataset), "--init", str(small_checkpoint), "--steps", "60", "--eval-every", "60",
-            "--lr", "1e-3", "--seed", "2"]  # Adam needs some steps for the anchor's pull (zero at the start) to tell
-    assert train.main(args + ["--out", str(tmp_path / "ft")]) == 0
-    assert train.main(args + ["--anchor", "5", "--out", str(tmp_path / "anchored")]) == 0
-    from land.data import load
-    images = torch.from_numpy(load([small_dataset]).image[::7][:64])
-    actions = torch.empty(len(images), 4).uniform_(-0.5, 0.5, generator=torch.Generator().manual_seed(0))
-
-    def drift(run: str) -> float:  # mean |P - P_start| for heading changes no window recorded
-        with torch.no_grad():
-            p = [torch.sigmoid(M.load(path)[0](images, actions)) for path in (small_checkpoint, tmp_path / run /
-                                                                               "model.safetensors")]
-        return float((p[1] - p[0]).abs().mean())
-
-    free, anchored = drift("ft"), drift("anchored")
-    assert free > 0.02 and anchored < 0.5 * free
-    assert M.read_metadata(tmp_path / "anchored" / "model.safetensors")["train_config"]["anchor"] == 5
-
-
-@pytest.mark.parametrize("flag", ["--wise", "--anchor"])
-def test_wise_and_the_anchor_need_a_start(flag, small_dataset, tmp_path, capsys):
-    args = ["--data", str(small_dataset), "--steps", "1", flag, "0.5", "--out", str(tmp_path / "r")]
+def test_wise_needs_a_start(small_dataset, tmp_path, capsys):
+    args = ["--data", str(small_dataset), "--steps", "1", "--wise", "0.5", "--out", str(tmp_path / "r")]
     assert train.main(args) == 2
     err = capsys.readouterr().err.strip()
-    assert flag in err and "--init" in err and "\n" not in err
+    assert "--wise" in err and "--init" in err and "\n" not in err
 
 
 def test_mobilenet_v2_is_one_flag_away():
@@ -145,7 +123,7 @@ def test_an_empty_dataset_is_refused(tmp_path, capsys):
     ("--steps", "0"), ("--holdout", "1.5"), ("--holdout", "nan"), ("--holdout", "-0.1"), ("--lr", "nan"),
     ("--lr", "0"), ("--lr", "-1e-4"), ("--lr", "inf"), ("--l2", "-1"), ("--l2", "nan"), ("--horizon", "0"),
     ("--rl-steps", "0"), ("--batch-size", "1"), ("--eval-every", "0"), ("--eval-windows", "0"), ("--seed", "-1"),
-    ("--device", "gpu"), ("--wise", "1.5"), ("--wise", "-0.1"), ("--anchor", "-1"), ("--anchor", "nan")])
+    ("--device", "gpu"), ("--wise", "1.5"), ("--wise", "-0.1")])
 def test_bad_settings_are_refused_in_one_line(flag, value, capsys, tmp_path):
     with pytest.raises(SystemExit) as e:
         train.main(["--data", str(tmp_path), "--out", str(tmp_path / "r"), f"{flag}={value}"])  # = takes -1e-4
