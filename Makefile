@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 export HF_HUB_OFFLINE := 1
 
-.PHONY: setup test quick reproduce
+.PHONY: setup test quick reproduce bench
 
 $(BIN)/.installed: requirements.txt pyproject.toml plugins/lerobot_robot_land_jackal/pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,3 +23,13 @@ quick: setup  ## the quick sim pipeline, end to end
 
 reproduce: setup  ## section IV: Table I, Fig. 7, Table II with both baselines (41 min on 2 Zen 5 cores; about 115 on 2 Zen 3 cores, estimated)
 	$(BIN)/python reproduce.py --jobs 2
+
+bench: setup  ## issue 12's benchmarks in turn, each printing its figures beside this CPU (about 10 minutes); make bench | tee bench.txt
+	$(BIN)/python benchmarks/plan_speed.py
+	$(BIN)/python benchmarks/plan_speed.py --no-fused-kernels
+	[ -x benchmarks/.pusht-venv/bin/python ] || bash benchmarks/setup_pusht_venv.sh
+	$(BIN)/python benchmarks/sim_speed.py
+	$(BIN)/python benchmarks/train_speed.py
+	$(BIN)/python benchmarks/train_speed.py --colour-jitter 0.2
+	$(BIN)/python benchmarks/collect_speed.py
+	$(BIN)/python benchmarks/scaling.py --out results/scaling/scaling_$$($(BIN)/python benchmarks/_machine.py).png

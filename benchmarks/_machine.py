@@ -3,6 +3,7 @@
 import atexit
 import os
 import platform
+import re
 from importlib.metadata import version
 
 
@@ -20,6 +21,16 @@ def kind(info: dict) -> str:
                                                           (6, 106): "Ice Lake", (6, 85): "Skylake/Cascade Lake"}
     name = design.get((family, model), "")
     return ", ".join(x for x in (name, f"family {family} model {model}", isa) if x)
+
+
+def cpuinfo() -> dict:
+    """/proc/cpuinfo's first processor as a dict ({} off Linux)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            lines = f.read().split("\n\n")[0].splitlines()
+    except OSError:
+        return {}
+    return {k.strip(): v.strip() for k, v in (line.split(":", 1) for line in lines if ":" in line)}
 
 
 def _cpu_ticks() -> list[int] | None:
@@ -59,14 +70,8 @@ def describe(*packages: str, note: str = "") -> str:
     cores themselves are shared, which the load average does not show.
     """
     atexit.register(_print_steal, _cpu_ticks())
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            info = dict(line.split(":", 1) for line in f.read().split("\n\n")[0].splitlines() if ":" in line)
-        info = {k.strip(): v.strip() for k, v in info.items()}
-        cpu = f"{info['model name']} ({kind(info)})"
-    except (OSError, KeyError, ValueError):
-        pass
+    info = cpuinfo()
+    cpu = f"{info['model name']} ({kind(info)})" if "model name" in info else platform.processor() or platform.machine()
 
     def v(p):
         try:
@@ -79,3 +84,17 @@ def describe(*packages: str, note: str = "") -> str:
     cores = f"{os.cpu_count()} cores" + (f" ({note})" if note else "")
     return (f"machine: {cpu}, {cores}, python {platform.python_version()}, {libs}{load} "
             f"(other work on a shared machine skews the figures)")
+
+
+def short_name(info: dict | None = None) -> str:
+    """The core design in a file name's form ('zen5', 'sapphire_rapids'; the model name where the design is
+    not known), of `info` (default: this machine's cpuinfo()): the Makefile's `bench` names its scaling
+    plot by it."""
+    info = cpuinfo() if info is None else info
+    design = kind(info).split(", family")[0]
+    design = design if not design.startswith("family") else info.get("model name", platform.machine() or "cpu")
+    return re.sub(r"[^a-z0-9]+", "_", design.lower().replace("zen ", "zen")).strip("_")
+
+
+if __name__ == "__main__":
+    print(short_name())

@@ -163,6 +163,11 @@ def test_every_benchmark_imports_and_names_the_cpu_kind(monkeypatch):
     assert kind({"cpu family": "25", "model": "17", "flags": "avx2 avx512f"}) == "Zen 4, family 25 model 17, AVX-512"
     assert kind({"cpu family": "6", "model": "143", "flags": "avx2 avx512f"}).startswith("Sapphire Rapids")
     assert kind({"cpu family": "23", "model": "1", "flags": "avx2"}) == "Zen, family 23 model 1, AVX2"
+    from _machine import short_name  # `make bench`'s scaling plot is named by it
+    assert short_name(zen3) == "zen3"
+    assert short_name({"cpu family": "6", "model": "143", "flags": "avx512f"}) == "sapphire_rapids"
+    assert short_name({"cpu family": "6", "model": "1", "model name": "Intel(R) Xeon(R) Processor"}) == \
+        "intel_r_xeon_r_processor"  # a design it does not know: the model name
     from _machine import steal_line
     start = [100, 0, 10, 500, 0, 0, 0, 40]  # user nice system idle iowait irq softirq steal
     assert steal_line(start, [190, 0, 20, 500, 0, 0, 0, 140]).startswith("host steal: 50% of")  # 100 of 200
