@@ -38,7 +38,6 @@ from land.config import option
 from land.data import DatasetError, load
 from land.data.streaming import load_lazy
 from land.metrics import auroc
-from land.spec import CAMERA_FOV_DEG, IMAGE_WIDTH
 from land.windows import Windows, eq1_loss, split_by_stretch
 
 
@@ -71,11 +70,6 @@ class TrainConfig:
     mirror: bool = option(False, "land only: mirror half the training windows (image flipped left-right, heading "
                                  "changes negated), so that which side is safe must be read from the image, not "
                                  "from the turns' statistics")
-    yaw_shift: int = option(0, "land only: turn each training window's start by a random whole number of the "
-                               "camera's columns, at most this many each way (one is 170/192 deg): the image's "
-                               "columns shifted, which is that turn exactly for its cylindrical projection, and the "
-                               "first heading change less the turn, which keeps the path the labels are of "
-                               "(0 = off, the paper's)", rule=flags.at_least(0))
     newest_share: float = option(0.0, "land only: share of every minibatch drawn from the last --data dataset (the "
                                       "newest run, e.g. Table II's), half of it with a disengagement as the rest; "
                                       "that dataset is then not held out (0 = every window alike, the paper's "
@@ -195,22 +189,6 @@ def jitter_colours(images: torch.Tensor, strength: float, generator: torch.Gener
     return images.float().mul_(row).clamp_(0, 255).to(torch.uint8)
 
 
-COLUMN_RAD = math.radians(CAMERA_FOV_DEG) / IMAGE_WIDTH  # the camera's azimuth per column, left positive
-
-
-def turn_windows(images: torch.Tensor, actions: torch.Tensor, most: int, generator: torch.Generator):
-    """Windows whose robot started turned by k columns (|k| <= most, left positive): the image's content
-    moves k columns right (the edge column fills what comes into view), the first heading change less
-    k columns' angle, so that every later pose, and so every label, is the same."""
-    b, _, w, _ = images.shape
-    k = torch.randint(-most, most + 1, (b,), generator=generator)
-    source = (torch.arange(w)[None, :] - k[:, None]).clamp_(0, w - 1).to(images.device)
-    turned = images[torch.arange(b, device=images.device)[:, None], :, source].permute(0, 2, 1, 3)
-    actions = actions.clone()
-    actions[:, 0] -= COLUMN_RAD * k.to(actions)
-    return turned.contiguous(), actions
-
-
 @torch.no_grad()
 def evaluate(model, frames, windows: Windows, pad, device, cap: int, batch: int = 512) -> dict:
     """Holdout loss (eq. 1), per-step accuracy and AUROC on a fixed set of (at most `cap`) windows."""
@@ -309,8 +287,6 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
             flip = torch.rand(len(images), generator=jitter) < 0.5
             images = torch.where(flip[:, None, None, None], images.flip(2), images)
             acts = torch.where(flip[:, None], -acts, acts)
-        if cfg.yaw_shift:
-            images, acts = turn_windows(images, acts, cfg.yaw_shift, jitter)
         with autocast(cfg, device):
             logits = net(images, acts).float()
         ce = eq1_loss(logits, labels)

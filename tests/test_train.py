@@ -123,7 +123,7 @@ def test_an_empty_dataset_is_refused(tmp_path, capsys):
     ("--steps", "0"), ("--holdout", "1.5"), ("--holdout", "nan"), ("--holdout", "-0.1"), ("--lr", "nan"),
     ("--lr", "0"), ("--lr", "-1e-4"), ("--lr", "inf"), ("--l2", "-1"), ("--l2", "nan"), ("--horizon", "0"),
     ("--rl-steps", "0"), ("--batch-size", "1"), ("--eval-every", "0"), ("--eval-windows", "0"), ("--seed", "-1"),
-    ("--device", "gpu"), ("--wise", "1.5"), ("--wise", "-0.1"), ("--yaw-shift", "-1")])
+    ("--device", "gpu"), ("--wise", "1.5"), ("--wise", "-0.1")])
 def test_bad_settings_are_refused_in_one_line(flag, value, capsys, tmp_path):
     with pytest.raises(SystemExit) as e:
         train.main(["--data", str(tmp_path), "--out", str(tmp_path / "r"), f"{flag}={value}"])  # = takes -1e-4
@@ -158,31 +158,8 @@ def test_mirrored_and_colour_jittered_windows_are_real_windows_of_another_world(
     assert torch.equal(jittered, (images.float() * gains).clamp(0, 255).to(torch.uint8))
 
 
-def test_a_turned_window_is_the_camera_turned_and_keeps_the_path():
-    from sim2d import scene as S
-    from sim2d.render import Camera, GroundMap
-
-    world = S.generate(100123)
-    camera = Camera(GroundMap(world))
-    (x, y), ahead = world.point(40.0, 0.0), world.point(41.0, 0.0)
-    yaw = float(np.arctan2(ahead[1] - y, ahead[0] - x))
-    image = torch.from_numpy(camera.render(x, y, yaw))[None].repeat(8, 1, 1, 1)
-    actions = torch.full((8, 4), 0.1)
-    turned, changed = train.turn_windows(image, actions, 6, torch.Generator().manual_seed(3))
-    k = ((actions[:, 0] - changed[:, 0]) / train.COLUMN_RAD).round().long()  # the turn each window got
-    assert len(set(k.tolist())) > 3 and k.abs().max() <= 6 and torch.equal(changed[:, 1:], actions[:, 1:])
-    inner = slice(8, 184)  # the columns that were in view before the turn
-    for i in range(8):
-        seen = camera.render(x, y, yaw + float(k[i]) * train.COLUMN_RAD).astype(float)[:, inner]
-        error = np.abs(turned[i].numpy().astype(float)[:, inner] - seen).mean()
-        unturned = np.abs(image[i].numpy()[:, inner] - seen).mean()
-        assert error < 0.5 * unturned if k[i] else error == 0
-        # the heading after the first step is the recorded one: turned start + changed first heading change
-        assert float(k[i]) * train.COLUMN_RAD + changed[i, 0] == pytest.approx(0.1, abs=1e-6)
-
-
 def test_training_with_mirror_and_colour_jitter_runs(small_dataset, tmp_path):
     out = tmp_path / "augmented"
     assert train.main(["--data", str(small_dataset), "--steps", "4", "--batch-size", "8", "--eval-every", "4",
-                       "--mirror", "--colour-jitter", "0.2", "--yaw-shift", "6", "--out", str(out)]) == 0
-    assert M.read_metadata(out / "model.safetensors")["train_config"]["yaw_shift"] == 6
+                       "--mirror", "--colour-jitter", "0.2", "--out", str(out)]) == 0
+    assert (out / "model.safetensors").exists()
