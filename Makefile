@@ -24,7 +24,7 @@ quick: setup  ## the quick sim pipeline, end to end
 reproduce: setup  ## section IV: Table I, Fig. 7, Table II with both baselines (41 min on 2 Zen 5 cores; about 115 on 2 Zen 3 cores, estimated)
 	$(BIN)/python reproduce.py --jobs 2
 
-bench: setup  ## issue 12's benchmarks in turn, each printing its figures beside this CPU (about 10 minutes); make bench | tee bench.txt
+bench: setup  ## issue 12's benchmarks in turn, each printing its figures beside this CPU (2 minutes on 2 Zen 5 cores); make bench | tee bench.txt
 	$(BIN)/python benchmarks/plan_speed.py
 	$(BIN)/python benchmarks/plan_speed.py --no-fused-kernels
 	[ -x benchmarks/.pusht-venv/bin/python ] || bash benchmarks/setup_pusht_venv.sh
