@@ -29,7 +29,7 @@ rows = {KEPT: [], NEW: [], FIRST: []}  # (P of the actions taken, least P)
 generator = torch.Generator().manual_seed(0)
 
 
-def before_failures(frames, model) -> list[tuple[float, float]]:
+def predicted_ahead(frames, model) -> list[tuple[float, float]]:
     """(P for the heading changes taken, least P over random ones) H steps before each failure."""
     out = []
     ends = frames.stretch_bounds()[1:] - 1  # each stretch's last frame: the disengagement, where it ended in one
@@ -59,9 +59,9 @@ for seed in range(3):
     model, _ = M.load(ROOT / "runs" / "val_table2_10.4km" / f"{tag}_seed{seed}" / "model.safetensors")
     first_frames = load([ROOT / "data" / "val_table2_10.4km" / f"seed{seed}"])
     first = failure_places(first_frames)
-    rows[FIRST] += before_failures(first_frames, model)
+    rows[FIRST] += predicted_ahead(first_frames, model)
     frames = load([path])
-    for place, p in zip(failure_places(frames), before_failures(frames, model)):
+    for place, p in zip(failure_places(frames), predicted_ahead(frames, model)):
         rows[KEPT if np.abs(first - place).min() <= 15 else NEW].append(p)
 print(f"{tag}: the model that drove, 2 m before each of its failures")
 print("| failures | n | P, the heading changes taken | share > 0.5 | least P, 8192 random ones | share > 0.5 |")
