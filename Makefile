@@ -21,7 +21,7 @@ test: setup  ## the tests (CPU, offline)
 quick: setup  ## the quick sim pipeline, end to end
 	$(BIN)/python algorithm1.py --quick
 
-reproduce: setup  ## section IV: Table I, Fig. 7, Table II with both baselines (41 min on 2 Zen 5 cores; about 115 on 2 Zen 3 cores, estimated)
+reproduce: setup  ## section IV: Table I, Fig. 7, Table II with both baselines (41-47 min on 2 Zen 5 cores; about 115 on 2 Zen 3 cores, estimated)
 	$(BIN)/python reproduce.py --jobs 2
 
 bench: setup  ## issue 12's benchmarks in turn, each printing its figures beside this CPU (2 minutes on 2 Zen 5 cores); make bench | tee bench.txt
