@@ -1,6 +1,6 @@
 """Section IV of the paper in the simulator: Table I, Fig. 7 and Table II, with both baselines.
 
-    python reproduce.py            # the paper's scale, 3 training seeds (2 cores: 41-47 min on a Zen 5, ~2 h on a Zen 3)
+    python reproduce.py            # the paper's scale, 3 training seeds (2 cores: 41-47 min, Zen 5; ~2 h, Zen 3)
     python reproduce.py --quick    # the same, small: checks the pipeline (2-11 min; too small for LaND to learn)
 
 1. Data, shared by every method (about 17.4 km, as the paper's): a uniformly random policy

@@ -24,44 +24,17 @@ import io
 import multiprocessing
 import statistics
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
 from _machine import describe
+from train_speed import pipeline_rate, training_rate
 
 import collect
-import train
 from land.data import load
 from land.data.streaming import load_lazy
 from land.spec import STEP_M
-from land.windows import Windows, split_by_stretch
-
-
-def loader_rate(frames, batch: int, steps: int, seed: int) -> float:
-    """Samples/s of one training batch's preparation alone, as fit_land does it."""
-    rng = np.random.default_rng(seed)
-    windows = Windows.of(frames, 4)
-    times = []
-    for _ in range(steps):
-        t = time.perf_counter()
-        idx, acts, labels = windows.build(frames, windows.balanced(batch, rng), rng, frames.turn)
-        train.batch_tensors(frames, idx, acts, labels, "cpu")
-        times.append(time.perf_counter() - t)
-    return batch / statistics.median(times)
-
-
-def training_rate(frames, batch: int, steps: int, seed: int) -> float:
-    """Samples/s of train.fit_land (no holdout evaluation)."""
-    train_mask, _ = split_by_stretch(frames, 0.1, 0)
-    cfg = train.TrainConfig(batch_size=batch, steps=steps, device="cpu")
-    torch.manual_seed(0)
-    model, _ = train.build_model(cfg, "cpu")
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):  # tqdm
-        metrics = train.fit_land(cfg, model, frames, train_mask, np.zeros(len(frames), bool), "cpu",
-                                 np.random.default_rng(seed), [])
-    return metrics["samples_per_s"]
 
 
 def rss_anon_kb() -> int:
@@ -114,9 +87,9 @@ def main() -> None:
         rates = {"loader --stream": [], "loader --stream-cache": [], "loader, in memory": [], "training": [],
                  "training --stream": []}
         for r in range(args.rounds + 1):  # in turns, so a load spike hits them alike; round 0 warms up
-            got = {"loader --stream": loader_rate(lazy, args.batch_size, args.steps, r),
-                   "loader --stream-cache": loader_rate(raw, args.batch_size, args.steps, r),
-                   "loader, in memory": loader_rate(memory, args.batch_size, args.steps, r),
+            got = {"loader --stream": pipeline_rate(lazy, args.batch_size, args.steps, r),
+                   "loader --stream-cache": pipeline_rate(raw, args.batch_size, args.steps, r),
+                   "loader, in memory": pipeline_rate(memory, args.batch_size, args.steps, r),
                    "training": training_rate(memory, args.batch_size, args.steps, r),
                    "training --stream": training_rate(lazy, args.batch_size, args.steps, r)}
             for name, rate in got.items():
@@ -142,8 +115,12 @@ def main() -> None:
         print(f"(b) {name:12s} resident growth {once / 2**20:7.1f} MB for {km:.2f} km, {thrice / 2**20:7.1f} MB "
               f"for {3 * km:.2f} km: {per_km[name] / 2**20:7.2f} MB per km, "
               f"{(once - per_km[name] * km) / 2**20:6.1f} MB fixed")
-    print(f"    per km, land.data.load needs {per_km['load()'] / max(per_km['load_lazy()'], 1):.0f}x the memory "
-          "of load_lazy (which adds no resident memory for the raw copy: it is memory-mapped)")
+    if per_km["load_lazy()"] < 2**20:  # below a MB per km the difference is the measurement's own noise
+        print(f"    per km, land.data.load needs {per_km['load()'] / 2**20:.0f} MB and load_lazy none that this "
+              "measures (under 1 MB: the raw copy is memory-mapped, the page cache's)")
+    else:
+        print(f"    per km, land.data.load needs {per_km['load()'] / per_km['load_lazy()']:.0f}x the memory "
+              "of load_lazy (which adds no resident memory for the raw copy: it is memory-mapped)")
 
 
 if __name__ == "__main__":

@@ -31,31 +31,35 @@ from land.data import load
 from land.windows import Windows, split_by_stretch
 
 
+def training_rate(frames, batch: int, steps: int, seed: int = 0, encoder: str = "patch_cnn",
+                  colour_jitter: float = 0.0) -> float:
+    """Samples/s of one run of train.py's fit_land (no holdout evaluation), its batches drawn with seed."""
+    train_mask, _ = split_by_stretch(frames, 0.1, 0)
+    cfg = train.TrainConfig(batch_size=batch, steps=steps, device="cpu", encoder=encoder, colour_jitter=colour_jitter)
+    torch.manual_seed(0)
+    model, _ = train.build_model(cfg, "cpu")
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):  # tqdm
+        metrics = train.fit_land(cfg, model, frames, train_mask, np.zeros(len(frames), bool), "cpu",
+                                 np.random.default_rng(seed), [])
+    return metrics["samples_per_s"]
+
+
 def training_rates(frames, batches: list[int], rounds: int, steps: int, encoder: str = "patch_cnn",
                    colour_jitter: float = 0.0) -> dict:
-    """Samples/s of train.py's fit_land (no holdout evaluation) at each batch size: {batch: [rate per
-    round]}, the batch sizes in turn each round (a load spike then hits them alike), after one warm-up
-    round."""
-    train_mask, _ = split_by_stretch(frames, 0.1, 0)
-    no_holdout = np.zeros(len(frames), bool)
+    """Samples/s of training_rate at each batch size: {batch: [rate per round]}, the batch sizes in turn
+    each round (a load spike then hits them alike), after one warm-up round."""
     rates = {b: [] for b in batches}
     for r in range(rounds + 1):
         for b in batches:
-            cfg = train.TrainConfig(batch_size=b, steps=steps, device="cpu", encoder=encoder,
-                                    colour_jitter=colour_jitter)
-            torch.manual_seed(0)
-            model, _ = train.build_model(cfg, "cpu")
-            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):  # tqdm
-                metrics = train.fit_land(cfg, model, frames, train_mask, no_holdout, "cpu",
-                                         np.random.default_rng(r), [])
+            rate = training_rate(frames, b, steps, r, encoder, colour_jitter)
             if r:  # round 0 warms up
-                rates[b].append(metrics["samples_per_s"])
+                rates[b].append(rate)
     return rates
 
 
-def pipeline_rate(frames, batch: int, steps: int) -> float:
+def pipeline_rate(frames, batch: int, steps: int, seed: int = 0) -> float:
     """Samples/s of fit_land's batch preparation alone (windows, padding, image gather, tensors)."""
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     windows = Windows.of(frames, 4)
     times = []
     for _ in range(steps):
