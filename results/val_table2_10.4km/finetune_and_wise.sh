@@ -2,13 +2,10 @@
 # A finetuning of run.sh (STEPS:S[:LR]) without its own drive, then its WiSE-FT drive (wise.sh):
 # usage finetune_and_wise.sh SEED FIRST_SCENE STEPS:S[:LR] A
 set -e
-K=$1; FIRST=$2; C=$3; A=$4; [ "$FIRST" = 302000 ] && SUFFIX= || SUFFIX=_scenes$FIRST
-R=/work/repro_wt; N=repro_zen5; PY=/work/main/.venv/bin/python; export HF_HUB_OFFLINE=1 OMP_NUM_THREADS=1
+K=$1; FIRST=$2; C=$3; A=$4
+. $(dirname "$0")/env.sh
 IFS=: read -r STEPS S LR <<< "$C"; TAG=steps${STEPS}_share${S}${LR:+_lr$LR}
-M=$R/runs/$N/land_seed${K}_next_round/model.safetensors
-DATA="$R/data/$N/random $R/data/$N/by_land $R/data/$N/by_bc $R/data/$N/by_kendall $R/data/$N/next_round_seed$K"
-REC=/work/main/data/val_table2_10.4km$SUFFIX/seed$K
-T=/work/main/runs/val_table2_10.4km$SUFFIX/${TAG}_seed$K
+T=$RUNS/${TAG}_seed$K
 [ -f $T/model.safetensors ] || $PY /work/main/train.py --data $DATA $REC --init $M --steps $STEPS --batch-size 64 \
     --eval-every $((STEPS / 4)) --seed $K --colour-jitter 0.2 --newest-share $S ${LR:+--lr $LR} --out $T --overwrite \
     > /tmp/valogs/train${SUFFIX}_$(basename $T).log 2>&1

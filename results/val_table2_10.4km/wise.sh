@@ -1,11 +1,10 @@
 #!/bin/bash
 # One WiSE-FT drive: usage wise.sh SEED FIRST_SCENE TAG A  (TAG: a finetuning of run.sh, e.g. steps1000_share0.5_lr3e-5)
 set -e
-K=$1; FIRST=$2; TAG=$3; A=$4; [ "$FIRST" = 302000 ] && SUFFIX= || SUFFIX=_scenes$FIRST
-PY=/work/main/.venv/bin/python; export HF_HUB_OFFLINE=1 OMP_NUM_THREADS=1
-M=/work/repro_wt/runs/repro_zen5/land_seed${K}_next_round/model.safetensors
-T=/work/main/runs/val_table2_10.4km$SUFFIX/${TAG}_seed$K/model.safetensors
-W=/work/main/runs/val_table2_10.4km$SUFFIX/wise${A}_${TAG}_seed$K/model.safetensors
+K=$1; FIRST=$2; TAG=$3; A=$4
+. $(dirname "$0")/env.sh
+T=$RUNS/${TAG}_seed$K/model.safetensors
+W=$RUNS/wise${A}_${TAG}_seed$K/model.safetensors
 V=/work/main/results/val_table2_10.4km$SUFFIX/wise${A}_${TAG}_seed$K
 [ -f $W ] || $PY /work/main/results/val_table2_10.4km/wise.py $M $T $A $W
 [ -f $V/results.json ] || $PY /work/main/evaluate.py --sim --policy land=$W --km 10.4 --seed $FIRST --out $V --overwrite \

@@ -1,0 +1,9 @@
+# What every validation script here shares, sourced with K (the seed) and FIRST (the stretch's first scene)
+# set: the directory suffix, the Zen 5 run's final LaND of that seed (M), its training data (DATA), the
+# recorded validation drive (REC), and the finetunings' folder (RUNS).
+[ "$FIRST" = 302000 ] && SUFFIX= || SUFFIX=_scenes$FIRST
+R=/work/repro_wt; N=repro_zen5; PY=/work/main/.venv/bin/python; export HF_HUB_OFFLINE=1 OMP_NUM_THREADS=1
+M=$R/runs/$N/land_seed${K}_next_round/model.safetensors
+DATA="$R/data/$N/random $R/data/$N/by_land $R/data/$N/by_bc $R/data/$N/by_kendall $R/data/$N/next_round_seed$K"
+REC=/work/main/data/val_table2_10.4km$SUFFIX/seed$K
+RUNS=/work/main/runs/val_table2_10.4km$SUFFIX

@@ -1,0 +1,22 @@
+#!/bin/bash
+# A soup of Table II finetunings (soup.py) on one validation drive: the run.sh finetuning TAG already on
+# disk (training seed SEED) and two more with training seeds SEED+100 and SEED+200, averaged, mixed A of
+# the way from the start, driven.  usage: soup.sh SEED FIRST_SCENE STEPS:S[:LR] A
+set -e
+K=$1; FIRST=$2; C=$3; A=$4
+. $(dirname "$0")/env.sh
+IFS=: read -r STEPS S LR <<< "$C"; TAG=steps${STEPS}_share${S}${LR:+_lr$LR}
+TUNED=$RUNS/${TAG}_seed$K/model.safetensors
+for J in 100 200; do
+  T=$RUNS/${TAG}_tseed$((K + J))_seed$K
+  [ -f $T/model.safetensors ] || $PY /work/main/train.py --data $DATA $REC --init $M --steps $STEPS --batch-size 64 \
+      --eval-every $((STEPS / 4)) --seed $((K + J)) --colour-jitter 0.2 --newest-share $S ${LR:+--lr $LR} --out $T \
+      --overwrite > /tmp/valogs/train${SUFFIX}_$(basename $T).log 2>&1
+  TUNED="$TUNED $T/model.safetensors"
+done
+W=$RUNS/soup3_wise${A}_${TAG}_seed$K/model.safetensors
+V=/work/main/results/val_table2_10.4km$SUFFIX/soup3_wise${A}_${TAG}_seed$K
+[ -f $W ] || $PY /work/main/results/val_table2_10.4km/soup.py $M $A $W $TUNED
+[ -f $V/results.json ] || $PY /work/main/evaluate.py --sim --policy land=$W --km 10.4 --seed $FIRST --out $V --overwrite \
+    > /tmp/valogs/soup${SUFFIX}_${A}_${TAG}_$K.log 2>&1
+echo done $K $FIRST $TAG $A
