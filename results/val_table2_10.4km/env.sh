@@ -7,3 +7,8 @@ M=$R/runs/$N/land_seed${K}_next_round/model.safetensors
 DATA="$R/data/$N/random $R/data/$N/by_land $R/data/$N/by_bc $R/data/$N/by_kendall $R/data/$N/next_round_seed$K"
 REC=/work/main/data/val_table2_10.4km$SUFFIX/seed$K
 RUNS=/work/main/runs/val_table2_10.4km$SUFFIX
+# drive CHECKPOINT OUT: evaluate.py's 10.4 km of the stretch, unless OUT/results.json is there already
+drive() {
+  [ -f $2/results.json ] || $PY /work/main/evaluate.py --sim --policy land=$1 --km 10.4 --seed $FIRST --out $2 \
+      --overwrite > /tmp/valogs/eval${SUFFIX}_$(basename $2).log 2>&1
+}

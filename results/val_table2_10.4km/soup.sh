@@ -17,6 +17,5 @@ done
 W=$RUNS/soup3_wise${A}_${TAG}_seed$K/model.safetensors
 V=/work/main/results/val_table2_10.4km$SUFFIX/soup3_wise${A}_${TAG}_seed$K
 [ -f $W ] || $PY /work/main/results/val_table2_10.4km/soup.py $M $A $W $TUNED
-[ -f $V/results.json ] || $PY /work/main/evaluate.py --sim --policy land=$W --km 10.4 --seed $FIRST --out $V --overwrite \
-    > /tmp/valogs/soup${SUFFIX}_${A}_${TAG}_$K.log 2>&1
+drive $W $V
 echo done $K $FIRST $TAG $A

@@ -7,6 +7,5 @@ T=$RUNS/${TAG}_seed$K/model.safetensors
 W=$RUNS/wise${A}_${TAG}_seed$K/model.safetensors
 V=/work/main/results/val_table2_10.4km$SUFFIX/wise${A}_${TAG}_seed$K
 [ -f $W ] || $PY /work/main/results/val_table2_10.4km/wise.py $M $T $A $W
-[ -f $V/results.json ] || $PY /work/main/evaluate.py --sim --policy land=$W --km 10.4 --seed $FIRST --out $V --overwrite \
-    > /tmp/valogs/wise${SUFFIX}_${A}_${TAG}_$K.log 2>&1
+drive $W $V
 echo done $K $FIRST $TAG $A
