@@ -19,10 +19,9 @@ before_path, share, out, tuned_paths = sys.argv[1], float(sys.argv[2]), sys.argv
 start = load(before_path, "land")[0].state_dict()
 soup, meta = load(tuned_paths[0], "land")
 others = [load(p, "land")[0].state_dict() for p in tuned_paths[1:]]
-with torch.no_grad():
-    for name, value in soup.state_dict().items():
-        if value.is_floating_point():  # BatchNorm's counters: the first finetuning's
-            value.copy_(torch.stack([value] + [o[name] for o in others]).mean(0))
+for name, value in soup.state_dict().items():
+    if value.is_floating_point():  # BatchNorm's counters: the first finetuning's
+        value.copy_(torch.stack([value] + [o[name] for o in others]).mean(0))
 interpolate(soup, start, share)
 train_config = dict(meta["train_config"], wise=share, wise_from=before_path, soup_of=tuned_paths)
 save(out, soup, "land", ModelConfig(**meta["model_config"]), train_config, meta.get("metrics"))

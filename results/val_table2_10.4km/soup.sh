@@ -9,13 +9,11 @@ IFS=: read -r STEPS S LR <<< "$C"; TAG=steps${STEPS}_share${S}${LR:+_lr$LR}
 TUNED=$RUNS/${TAG}_seed$K/model.safetensors
 for J in 100 200; do
   T=$RUNS/${TAG}_tseed$((K + J))_seed$K
-  [ -f $T/model.safetensors ] || $PY /work/main/train.py --data $DATA $REC --init $M --steps $STEPS --batch-size 64 \
-      --eval-every $((STEPS / 4)) --seed $((K + J)) --colour-jitter 0.2 --newest-share $S ${LR:+--lr $LR} --out $T \
-      --overwrite > /tmp/valogs/train${SUFFIX}_$(basename $T).log 2>&1
+  finetune $T $((K + J))
   TUNED="$TUNED $T/model.safetensors"
 done
 W=$RUNS/soup3_wise${A}_${TAG}_seed$K/model.safetensors
-V=/work/main/results/val_table2_10.4km$SUFFIX/soup3_wise${A}_${TAG}_seed$K
+V=$VALS/soup3_wise${A}_${TAG}_seed$K
 [ -f $W ] || $PY /work/main/results/val_table2_10.4km/soup.py $M $A $W $TUNED
 drive $W $V
 echo done $K $FIRST $TAG $A

@@ -5,7 +5,7 @@ K=$1; FIRST=$2; TAG=$3; A=$4
 . $(dirname "$0")/env.sh
 T=$RUNS/${TAG}_seed$K/model.safetensors
 W=$RUNS/wise${A}_${TAG}_seed$K/model.safetensors
-V=/work/main/results/val_table2_10.4km$SUFFIX/wise${A}_${TAG}_seed$K
+V=$VALS/wise${A}_${TAG}_seed$K
 [ -f $W ] || $PY /work/main/results/val_table2_10.4km/wise.py $M $T $A $W
 drive $W $V
 echo done $K $FIRST $TAG $A
