@@ -12,9 +12,10 @@ drive() {
   [ -f $2/results.json ] || $PY /work/main/evaluate.py --sim --policy land=$1 --km 10.4 --seed $FIRST --out $2 \
       --overwrite > /tmp/valogs/eval${SUFFIX}_$(basename $2).log 2>&1
 }
-# finetune OUT TRAIN_SEED: run.sh's finetuning STEPS:S[:LR] of M on DATA plus REC, unless OUT has its model
+# finetune OUT TRAIN_SEED: run.sh's finetuning STEPS:S[:LR] of M on DATA plus REC (and train.py's flags in EXTRA),
+# unless OUT has its model
 finetune() {
   [ -f $1/model.safetensors ] || $PY /work/main/train.py --data $DATA $REC --init $M --steps $STEPS --batch-size 64 \
-      --eval-every $((STEPS / 4)) --seed $2 --colour-jitter 0.2 --newest-share $S ${LR:+--lr $LR} --out $1 \
+      --eval-every $((STEPS / 4)) --seed $2 --colour-jitter 0.2 --newest-share $S ${LR:+--lr $LR} $EXTRA --out $1 \
       --overwrite > /tmp/valogs/train${SUFFIX}_$(basename $1).log 2>&1
 }
