@@ -41,9 +41,6 @@ from land.metrics import auroc
 from land.windows import Windows, eq1_loss, split_by_stretch
 
 
-FREEZABLE = ("encoder", "image_head", "action_embedding", "lstm", "output_head")  # land/model.py's parts
-
-
 @dataclass
 class TrainConfig:
     data: list[str] = option([], "dataset directories in the LaND LeRobot format (several: Alg. 1 aggregates every "
@@ -81,9 +78,6 @@ class TrainConfig:
                               "(WiSE-FT, Wortsman et al. 2022: most of what finetuning fixed, less drift "
                               "elsewhere); 1 = the finetuned weights as they are, the paper's",
                          rule=flags.between(0, 1))
-    freeze: list[str] = option([], "land, with --init: parts of the model whose weights stay as they start, the "
-                                   "rest finetuned (encoder: Kumar et al. 2022, finetuning on a little data distorts "
-                                   "features that served everywhere)", choices=FREEZABLE)
     l2: float = option(1e-2, "L2 weight on kernels, as the original: l2 * mean_k 0.5 * mean(W_k^2)",
                        rule=flags.NON_NEGATIVE)
     holdout: float = option(0.1, "fraction of stretches held out for evaluation",
@@ -276,9 +270,7 @@ def fit_land(cfg, model, frames, train_mask, hold_mask, device, rng, log) -> dic
         raise DatasetError("every disengagement landed in the holdout split: record more data")
     pad = frames.turn[train_mask]  # padding actions are drawn from the (training) dataset's actions
     # fused: Adam's update in one kernel, not ten small ops per tensor (the same update to float rounding)
-    for part in cfg.freeze:  # no gradient reaches a frozen part (the encoder's backward is then skipped)
-        getattr(model, part).requires_grad_(False)
-    opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=cfg.lr, fused=True)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, fused=True)
     print(f"{len(train_w.starts)} training and {len(hold_w.starts)} holdout windows")
 
     jitter = torch.Generator().manual_seed(cfg.seed + rank())
@@ -436,8 +428,6 @@ def train(cfg: TrainConfig) -> dict:
     if (existing := [n for n in RUN_FILES if (out / n).exists()]) and not cfg.overwrite:
         raise ValueError(f"{out} holds a run already ({', '.join(existing)}): pass --overwrite to replace it, "
                          "or choose another --out")
-    if cfg.freeze and not (cfg.init and cfg.method == "land"):
-        raise ValueError("--freeze keeps parts of a trained model: it needs --init and --method land")
     if cfg.wise < 1 and not (cfg.init and cfg.method == "land"):
         raise ValueError("--wise interpolates a finetuning with its start: it needs --init and --method land")
     if cfg.method == "kendall" and int(os.environ.get("WORLD_SIZE", "1")) > 1:

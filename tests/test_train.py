@@ -70,27 +70,11 @@ def test_wise_keeps_its_mix_of_the_start_and_the_finetuned_weights(small_dataset
     assert meta["metrics"]["holdout_loss"] != tuned_meta["metrics"]["holdout_loss"]  # evaluated again, as kept
 
 
-@pytest.mark.parametrize("frozen", [["encoder"], ["action_embedding", "lstm", "output_head"]])
-def test_freeze_finetunes_all_but_the_parts_named(small_dataset, small_checkpoint, tmp_path, frozen):
-    out = tmp_path / "frozen"
-    assert train.main(["--data", str(small_dataset), "--init", str(small_checkpoint), "--steps", "3", "--eval-every",
-                       "3", "--lr", "1e-2", "--freeze", *frozen, "--out", str(out)]) == 0
-    start = M.load(small_checkpoint)[0]
-    tuned, meta = M.load(out / "model.safetensors")
-    assert {name for name, _ in start.named_children()} == set(train.FREEZABLE)  # every part can be named
-    moved = {k.split(".")[0] for k, v in tuned.state_dict().items() if not torch.equal(v, start.state_dict()[k])}
-    assert moved == set(train.FREEZABLE) - set(frozen)
-    assert meta["train_config"]["freeze"] == frozen
-
-
-def test_wise_and_freeze_need_a_start(small_dataset, tmp_path, capsys):
+def test_wise_needs_a_start(small_dataset, tmp_path, capsys):
     args = ["--data", str(small_dataset), "--steps", "1", "--wise", "0.5", "--out", str(tmp_path / "r")]
     assert train.main(args) == 2
     err = capsys.readouterr().err.strip()
     assert "--wise" in err and "--init" in err and "\n" not in err
-    assert train.main(args[:-4] + ["--freeze", "lstm", "--out", str(tmp_path / "f")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "--freeze" in err and "--init" in err and "\n" not in err
 
 
 def test_mobilenet_v2_is_one_flag_away():

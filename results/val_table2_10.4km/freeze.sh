@@ -1,6 +1,7 @@
 #!/bin/bash
-# The default finetuning with parts of the model kept as they start (train.py --freeze PARTS), then its WiSE-FT
-# drive (wise.sh). usage: freeze.sh SEED FIRST_SCENE A PART...  (e.g. encoder; action_embedding lstm output_head)
+# The default finetuning with parts of the model kept as they start (train.py --freeze PARTS of commit f7147bf:
+# check it out first), then its WiSE-FT drive (wise.sh).
+# usage: freeze.sh SEED FIRST_SCENE A PART...  (e.g. encoder; action_embedding lstm output_head)
 set -e
 K=$1; FIRST=$2; A=$3; shift 3
 . $(dirname "$0")/env.sh
