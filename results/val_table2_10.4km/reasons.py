@@ -4,7 +4,6 @@ and of its failures after, the new ones; summed over the drives each TAG has.
 
     /work/main/.venv/bin/python results/val_table2_10.4km/reasons.py TAG ...
 """
-import json
 import sys
 from collections import Counter
 from pathlib import Path
@@ -12,26 +11,22 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-from land.data import load  # noqa: E402
-from land.data.loader import stretches  # noqa: E402
 from land.spec import REASON_NAMES  # noqa: E402
 from tools.failure_places import places  # noqa: E402
 
-HERE = Path(__file__).resolve().parents[1]
-SUFFIXES = ("", "_scenes310000", "_scenes320000")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from summary import HERE, STRETCHES, driven, recorded_drive  # noqa: E402
 
 print("| finetuning | fixed | kept | new |")
 print("|---|---|---|---|")
 for tag in sys.argv[1:]:
     fixed, kept, new = Counter(), Counter(), Counter()
-    for suffix in SUFFIXES:
+    for suffix in STRETCHES.values():
         for seed in range(3):
             path = HERE / f"val_table2_10.4km{suffix}" / f"{tag}_seed{seed}" / "results.json"
             if not path.exists():
                 continue
-            recorded = load([HERE.parent / "data" / f"val_table2_10.4km{suffix}" / f"seed{seed}"], images=False)
-            before = [{"metres": m, "disengaged": d, "reason": REASON_NAMES[r]} for m, d, r in stretches(recorded)]
-            after = json.loads(path.read_text())[0]["trajectories_list"]
+            before, after = recorded_drive(suffix, seed), driven(path.parent)
             near = np.abs(places(before)[:, None] - places(after)[None, :]) <= 15
             for i, t in enumerate(t for t in before if t["disengaged"]):
                 (kept if near[i].any() else fixed)[t["reason"]] += 1
