@@ -17,6 +17,7 @@ from tools.failure_places import places  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from summary import HERE, STRETCHES, driven, ratio_interval, recorded, recorded_drive  # noqa: E402
 
+VALIDATION = {**STRETCHES, 330000: "_scenes330000"}  # the nine drives the candidates were chosen on, and three more
 TEST_RECORDED = Path("/work/repro_wt/data/repro_zen5_graph")  # the run's data (outside this repository)
 FINETUNINGS = {  # name: (the validation drives' tag, the test run)
     "the default (half from the run, lr 3e-5, WiSE 0.7)": ("wise0.7_steps1000_share0.5_lr3e-5", "repro_zen5_wise"),
@@ -29,7 +30,7 @@ def counts(tag: str, test_run: str) -> dict:
     for seed in range(3):
         before = recorded(TEST_RECORDED / f"table2_seed{seed}")
         out[f"test, seed {seed}"] = (len(places(before)), len(places(driven(HERE / test_run / f"table2_seed{seed}"))))
-    for suffix in [*STRETCHES.values(), "_scenes330000"]:
+    for suffix in VALIDATION.values():
         for seed in range(3):
             folder = HERE / f"val_table2_10.4km{suffix}" / f"{tag}_seed{seed}"
             if (folder / "results.json").exists():
