@@ -2,8 +2,9 @@
 disengagements before (the recorded drive) and after, the ratio of the totals with a 95% interval
 (a bootstrap over the drives, paired), and the failure places gone and new (within 15 m, as
 tools/failure_places.py counts them). A finetuning missing on some drive is summed over the drives it has.
+With --fresh, the same over the stretches on which nothing was chosen (FRESH) instead.
 
-    /work/main/.venv/bin/python results/val_table2_10.4km/summary.py TAG ...   (e.g. steps1000_share0 retest_noise1)
+    /work/main/.venv/bin/python results/val_table2_10.4km/summary.py [--fresh] TAG ...   (e.g. steps1000_share0)
 """
 import json
 import sys
@@ -18,7 +19,8 @@ from land.spec import REASON_NAMES  # noqa: E402
 from tools.failure_places import gone_and_new, places  # noqa: E402
 
 HERE = Path(__file__).resolve().parents[1]
-STRETCHES = {302000: "", 310000: "_scenes310000", 320000: "_scenes320000"}
+STRETCHES = {302000: "", 310000: "_scenes310000", 320000: "_scenes320000"}  # the candidates were chosen on these
+FRESH = {first: f"_scenes{first}" for first in (330000, 340000, 350000)}  # nothing was chosen on these
 
 
 def recorded(path) -> list[dict]:
@@ -43,12 +45,12 @@ def ratio_interval(before, after, draws: int = 4000) -> tuple[float, float]:
     return tuple(np.percentile(ratios, [2.5, 97.5]))
 
 
-def main(tags: list[str]) -> None:
+def main(tags: list[str], stretches: dict = STRETCHES) -> None:
     print("| finetuning | drives | before | after | before / after (95%) | places gone | new |")
     print("|---|---:|---:|---:|---:|---:|---:|")
     for tag in tags:
         rows = []  # before, after, gone, new per drive
-        for suffix in STRETCHES.values():
+        for suffix in stretches.values():
             for seed in range(3):
                 path = HERE / f"val_table2_10.4km{suffix}" / f"{tag}_seed{seed}" / "results.json"
                 if not path.exists():
@@ -64,4 +66,5 @@ def main(tags: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    fresh = "--fresh" in sys.argv
+    main([tag for tag in sys.argv[1:] if tag != "--fresh"], FRESH if fresh else STRETCHES)
